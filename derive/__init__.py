@@ -1,0 +1,1 @@
+"""Symbolic derivation of arm dynamics, sliding surfaces, observers and controllers (SymPy; no C)."""

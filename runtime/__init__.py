@@ -1,0 +1,1 @@
+"""Build, run and export the generated C (NumPy and a C compiler; no SymPy)."""
