@@ -1,0 +1,125 @@
+"""SymPy -> CasADi SX translation of :class:`~ftsmc.derive.spec.FunctionSpec`.
+
+``sig^r(x)`` becomes ``sign(x) * pow(fabs(x), r)``, specialised where r is a constant
+(``x*fabs(x)``, ``sign(x)*sqrt(fabs(x))``, ``x*sqrt(fabs(x))``). A non-integer power of a
+base that may be negative is refused: it would be NaN in C.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import sympy as sp
+
+from .spec import FunctionSpec, Solve
+from .symbolic import sig
+
+_UNARY = {
+    sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.atan: ca.atan, sp.tanh: ca.tanh,
+    sp.exp: ca.exp, sp.log: ca.log, sp.Abs: ca.fabs, sp.sign: ca.sign, sp.asin: ca.asin, sp.acos: ca.acos,
+}
+
+
+class BridgeError(ValueError):
+    """An expression the bridge cannot translate safely."""
+
+
+def _nonnegative(e: sp.Expr) -> bool:
+    return bool(e.is_nonnegative) or isinstance(e, sp.Abs)
+
+
+class _Translator:
+    def __init__(self, symbols: dict[sp.Symbol, ca.SX]):
+        self.memo: dict[sp.Expr, ca.SX] = dict(symbols)
+
+    def __call__(self, e: sp.Expr) -> ca.SX:
+        hit = self.memo.get(e)
+        if hit is None:
+            hit = self.memo[e] = self._translate(e)
+        return hit
+
+    def _pow(self, base: sp.Expr, ex: sp.Expr) -> ca.SX:
+        b = self(base)
+        if ex.is_Integer:
+            k = int(ex)
+            if k == -1:
+                return 1 / b
+            if k == 2:
+                return b * b
+            return ca.constpow(b, k) if k >= 0 else 1 / ca.constpow(b, -k)
+        if not _nonnegative(base):
+            raise BridgeError(f"power {ex} of a possibly negative base {base}")
+        if ex == sp.Rational(1, 2):
+            return ca.sqrt(b)
+        if ex == sp.Rational(-1, 2):
+            return 1 / ca.sqrt(b)
+        return ca.power(b, self(ex)) if not ex.is_number else ca.constpow(b, float(ex))
+
+    def _sig(self, x: sp.Expr, r: sp.Expr) -> ca.SX:
+        xs = self(x)
+        if r == 2:
+            return xs * ca.fabs(xs)
+        if r == sp.Rational(1, 2):
+            return ca.sign(xs) * ca.sqrt(ca.fabs(xs))
+        if r == sp.Rational(3, 2):
+            return xs * ca.sqrt(ca.fabs(xs))
+        exponent = float(r) if r.is_number else self(r)
+        return ca.sign(xs) * ca.power(ca.fabs(xs), exponent)
+
+    def _translate(self, e: sp.Expr) -> ca.SX:
+        if e.is_Number:
+            return ca.SX(float(e))
+        if e is sp.pi:
+            return ca.SX(float(sp.pi))
+        if e.is_Symbol:
+            raise BridgeError(f"symbol {e} is not an input")
+        if e.is_Add:
+            out = self(e.args[0])
+            for a in e.args[1:]:
+                out = out + self(a)
+            return out
+        if e.is_Mul:
+            out = self(e.args[0])
+            for a in e.args[1:]:
+                out = out * self(a)
+            return out
+        if e.is_Pow:
+            return self._pow(*e.args)
+        if isinstance(e, sig):
+            return self._sig(*e.args)
+        if isinstance(e, (sp.Max, sp.Min)):
+            f = ca.fmax if isinstance(e, sp.Max) else ca.fmin
+            out = self(e.args[0])
+            for a in e.args[1:]:
+                out = f(out, self(a))
+            return out
+        if e.func in _UNARY:
+            return _UNARY[e.func](self(e.args[0]))
+        raise BridgeError(f"no CasADi translation for {e.func.__name__}")
+
+
+def _matrix(tr: _Translator, m: sp.Matrix) -> ca.SX:
+    rows, cols = m.shape
+    out = ca.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            out[i, j] = tr(m[i, j])
+    return out
+
+
+def to_casadi(spec: FunctionSpec) -> ca.Function:
+    """A CasADi SX Function with the spec's named inputs and outputs (same order)."""
+    spec.free_symbols_ok()
+    sx_inputs, table = [], {}
+    for port in spec.inputs:
+        v = ca.SX.sym(port.name, len(port.symbols))
+        sx_inputs.append(v)
+        for k, s in enumerate(port.symbols):
+            table[s] = v[k]
+    tr = _Translator(table)
+    outs = []
+    for _, out in spec.outputs:
+        if isinstance(out, Solve):
+            outs.append(ca.solve(_matrix(tr, out.A), _matrix(tr, out.b)))
+        else:
+            outs.append(_matrix(tr, out))
+    return ca.Function(spec.name, sx_inputs, outs,
+                       [p.name for p in spec.inputs], [name for name, _ in spec.outputs], {"cse": True})

@@ -1,0 +1,164 @@
+"""``derive-all``: regenerate generated/ (or check that it is up to date)."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from . import codegen
+from .conditions import GainError, check_all, positive
+from .controllers import CONTROLLER_IDS, controller
+from .dynamics import ArmModel, ModelError, planar_arm
+from .functions import controller_specs, dynamics_specs
+
+DEFAULT_ARMS = ("2:pm:ctrl", "3:dm")
+
+
+class UsageError(ValueError):
+    pass
+
+
+def _generated_dir() -> Path:
+    import ftsmc.generated
+    return Path(ftsmc.generated.__file__).parent
+
+
+def _parse_arm(text: str) -> tuple[int, bool, bool]:
+    """``N:pm|dm[:ctrl]`` -> (n_links, point_mass, with controllers)."""
+    parts = text.split(":")
+    if len(parts) not in (2, 3) or parts[1] not in ("pm", "dm") or (len(parts) == 3 and parts[2] != "ctrl"):
+        raise UsageError(f"--arm must look like N:pm or N:dm, optionally :ctrl (got {text!r})")
+    try:
+        n = int(parts[0])
+    except ValueError:
+        raise UsageError(f"--arm: n_links must be an integer (got {parts[0]!r})") from None
+    return n, parts[1] == "pm", len(parts) == 3
+
+
+def validate_scenario(scen: dict, arms: list[tuple[ArmModel, bool]]) -> None:
+    """Refuse to generate for a design whose gains or nominal model violate a condition."""
+    from ftsmc.runtime import scenario
+    for arm, with_ctrl in arms:
+        if not with_ctrl:
+            continue
+        if scenario.n_joints(scen) != arm.n:
+            continue
+        for cid in CONTROLLER_IDS:
+            values = scenario.controller_values(scen, cid)
+            check_all(positive(*arm.params), values)
+            try:
+                check_all(controller(cid).conditions, values)
+            except GainError as e:
+                raise GainError(f"controller {cid}: {e}") from None
+        check_all(positive(*arm.params), scenario.plant_values(scen))
+
+
+def render_all(arms: list[tuple[ArmModel, bool]], progress=True) -> dict[str, bytes]:
+    """Every generated file (relative path -> bytes), manifest included."""
+    jobs = []
+    for arm, with_ctrl in arms:
+        for spec in dynamics_specs(arm):
+            jobs.append((arm, spec, {"model": arm.name, "block": "dynamics", "kind": spec.name.rsplit("_", 1)[1]}))
+        if with_ctrl:
+            for spec in controller_specs(arm):
+                cid = spec.name[len(arm.name) + 1:].rsplit("_", 1)[0]
+                jobs.append((arm, spec, {"model": arm.name, "block": cid, "kind": spec.name.rsplit("_", 1)[1],
+                                         "controller": cid,
+                                         "conditions": [codegen._condition_json(c)
+                                                        for c in controller(cid).conditions]}))
+    files: dict[str, bytes] = {}
+    manifest = {"generator": "ftsmc derive-all", "note": "Generated. Do NOT modify by hand.",
+                "versions": codegen.versions(), "models": {}, "functions": {}}
+    for arm, with_ctrl in arms:
+        manifest["models"][arm.name] = {
+            "n": arm.n, "point_mass": arm.point_mass, "controllers": list(CONTROLLER_IDS) if with_ctrl else [],
+            "arm_params": [s.name for s in arm.params], "friction_params": [s.name for s in arm.friction_params]}
+    t0 = time.perf_counter()
+    for i, (arm, spec, meta) in enumerate(jobs, 1):
+        if progress:
+            print(f"[{i:3d}/{len(jobs)}] {spec.name}", file=sys.stderr, flush=True)
+        entry, fs = codegen.render_function(spec, arm.name, meta)
+        manifest["functions"][spec.name] = entry
+        files.update(fs)
+    files["manifest.json"] = codegen.manifest_bytes(manifest)
+    if progress:
+        print(f"rendered {len(jobs)} functions in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return files
+
+
+def _managed(out: Path, models: list[str]) -> set[str]:
+    """Files derive-all owns in ``out``: the manifest and everything in the model folders."""
+    have = {"manifest.json"} if (out / "manifest.json").exists() else set()
+    for m in models:
+        if (out / m).is_dir():
+            have |= {str(p.relative_to(out)) for p in (out / m).rglob("*") if p.is_file()}
+    return have
+
+
+def write(files: dict[str, bytes], out: Path) -> list[str]:
+    """Write ``files`` under ``out``, removing stale files in the model folders; returns changed paths."""
+    models = sorted({p.split("/")[0] for p in files if "/" in p})
+    changed = []
+    for rel in sorted(_managed(out, models) - set(files)):
+        (out / rel).unlink()
+        changed.append(rel)
+    for rel, data in sorted(files.items()):
+        path = out / rel
+        if not path.exists() or path.read_bytes() != data:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+            changed.append(rel)
+    return changed
+
+
+def stale(files: dict[str, bytes], out: Path) -> list[str]:
+    """Paths under ``out`` that differ from, lack, or are not in ``files``."""
+    models = sorted({p.split("/")[0] for p in files if "/" in p})
+    bad = [rel for rel in sorted(files) if not (out / rel).exists() or (out / rel).read_bytes() != files[rel]]
+    return bad + sorted(_managed(out, models) - set(files))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="derive-all", description=__doc__)
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default: the package's generated/)")
+    ap.add_argument("--check", action="store_true", help="regenerate in memory; exit 1 naming each stale file")
+    ap.add_argument("--arm", action="append", metavar="N:pm|N:dm[:ctrl]",
+                    help=f"arms to generate (repeatable; default {' '.join(DEFAULT_ARMS)}); :ctrl adds every controller")
+    ap.add_argument("--scenario", type=Path, default=None, help="validate this scenario's gains (default: SPEC §5)")
+    ap.add_argument("--quiet", action="store_true", help="no progress output")
+    args = ap.parse_args(argv)
+    out = args.out or _generated_dir()
+    try:
+        from ftsmc.runtime import scenario
+        arms = []
+        for spec in args.arm or DEFAULT_ARMS:
+            n, pm, ctrl = _parse_arm(spec)
+            arms.append((planar_arm(n, point_mass=pm), ctrl))
+        validate_scenario(scenario.load(args.scenario), arms)
+    except (UsageError, ModelError, GainError, ValueError, KeyError) as e:
+        msg = f"missing scenario field {e}" if isinstance(e, KeyError) else str(e)
+        print(f"derive-all: error: {msg}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    files = render_all(arms, progress=not args.quiet)
+    if args.check:
+        bad = stale(files, out)
+        for rel in bad:
+            print(f"stale: {out / rel}", file=sys.stderr)
+        if bad:
+            print(f"derive-all --check: {len(bad)} stale file(s); run derive-all", file=sys.stderr)
+            return 1
+        print(f"derive-all --check: {len(files)} files up to date in {out}")
+        return 0
+    changed = write(files, out)
+    n_fun = sum(1 for p in files if p.endswith(".casadi"))
+    n_lines = sum(d.count(b"\n") for p, d in files.items() if p.endswith(".c"))
+    print(f"derive-all: {n_fun} functions for {', '.join(a.name for a, _ in arms)} "
+          f"(double and float C, .casadi, manifest) in {out}: {len(files)} files, {n_lines} lines of C, "
+          f"{len(changed)} changed, {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

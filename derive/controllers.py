@@ -1,0 +1,124 @@
+"""The seven controllers of SPEC §6, each one surface + one reaching law + one observer,
+and their discrete step and initial state (SPEC §5 "one sample") as function specs."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from . import observers, reaching, surfaces
+from .conditions import Condition
+from .dynamics import ArmModel
+from .spec import FunctionSpec, Port
+
+
+@dataclass(frozen=True)
+class Controller:
+    id: str
+    surface: surfaces.Surface
+    reaching: reaching.ReachingLaw
+    observer: observers.Observer
+
+    @property
+    def gains(self) -> tuple[sp.Symbol, ...]:
+        """Surface, reaching and observer gains, in that order, without repeats."""
+        out: list[sp.Symbol] = []
+        for s in self.surface.params + self.reaching.params + self.observer.params:
+            if s not in out:
+                out.append(s)
+        return tuple(out)
+
+    @property
+    def conditions(self) -> tuple[Condition, ...]:
+        return self.surface.conditions + self.reaching.conditions + self.observer.conditions
+
+
+# SPEC §6 table: id -> (surface, reaching law, observer)
+_TABLE = {
+    "proposed": (surfaces.arctan_nftsm, reaching.fixed_time_power, observers.aftdo),
+    "ftdo": (surfaces.arctan_nftsm, reaching.fixed_time_power, observers.ftdo),
+    "sto": (surfaces.arctan_nftsm, reaching.fixed_time_power, observers.super_twisting),
+    "ndo": (surfaces.arctan_nftsm, reaching.fixed_time_power, observers.nonlinear_do),
+    "nftsmc": (surfaces.linear_nftsm, reaching.linear_plus_switch, observers.no_observer),
+    "ftntsmc": (surfaces.ntsm, reaching.power_plus_switch, observers.no_observer),
+    "ntsmc": (surfaces.ntsm, reaching.switch, observers.no_observer),
+}
+CONTROLLER_IDS = tuple(_TABLE)
+H = sp.Symbol("h", positive=True)
+
+
+def controller(cid: str) -> Controller:
+    """Compose controller ``cid`` (one of :data:`CONTROLLER_IDS`)."""
+    if cid not in _TABLE:
+        raise ValueError(f"controller must be one of {', '.join(CONTROLLER_IDS)} (got {cid!r})")
+    surface, law, obs = _TABLE[cid]
+    return Controller(cid, surface(), law(), obs())
+
+
+def _joint_vec(name: str, n: int) -> tuple[sp.Symbol, ...]:
+    return tuple(sp.Symbol(f"{name}{i + 1}", real=True) for i in range(n))
+
+
+def state_symbols(ctrl: Controller, n: int) -> tuple[sp.Symbol, ...]:
+    """Controller state entries, per state variable then per joint: z1_1, z1_2, z2_1, ..."""
+    return tuple(sp.Symbol(f"{x.name}_{i + 1}", real=True) for x in ctrl.observer.state for i in range(n))
+
+
+def param_symbols(ctrl: Controller, arm: ArmModel) -> tuple[sp.Symbol, ...]:
+    """Step parameter vector: nominal arm, gains (surface, reaching, observer), then h (SPEC §7)."""
+    return arm.params + ctrl.gains + (H,)
+
+
+def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSpec]:
+    """The discrete step and the initial state of ``ctrl`` on the nominal ``arm``.
+
+    step(q, dq, qd, dqd, ddqd, x, p) -> (tau, x_next, s, D_hat):
+    tau = N0 u + B0 q' + G0, u = qd'' - D_hat + u_eq + u_r, then one explicit Euler step
+    of the observer with f0(q, q', tau) (= u, see below), then the observer's lower bounds.
+    """
+    n = arm.n
+    q, dq = arm.q, arm.dq
+    qd, dqd, ddqd = _joint_vec("qd", n), _joint_vec("dqd", n), _joint_vec("ddqd", n)
+    x = state_symbols(ctrl, n)
+    obs, surf, law = ctrl.observer, ctrl.surface, ctrl.reaching
+    nx = len(obs.state)
+    state = [{obs.state[k]: x[k * n + i] for k in range(nx)} for i in range(n)]   # per joint
+
+    s, D_hat, u = [], [], []
+    for i in range(n):
+        e = {surfaces.E1: q[i] - qd[i], surfaces.E2: dq[i] - dqd[i]}
+        s_i = surf.s.subs(e)
+        d_i = obs.D_hat.subs(state[i]).subs(observers.DQ, dq[i])
+        u_i = ddqd[i] - d_i + surf.u_eq.subs(e) + law.u_r.subs(reaching.S, s_i)
+        s.append(s_i), D_hat.append(d_i), u.append(u_i)
+    u = sp.Matrix(u)
+    tau = arm.N * u + arm.B * sp.Matrix(dq) + arm.G
+
+    # f0(q, q', tau) = N0^-1 (tau - B0 q' - G0); with tau from the law the bracket is N0 u exactly,
+    # so f0 = u (the identity is re-checked symbolically in the tests).
+    f0 = u
+    nxt = []
+    for k, xs in enumerate(obs.state):
+        for i in range(n):
+            sub = {**state[i], observers.F0: f0[i], observers.DQ: dq[i]}
+            v = x[k * n + i] + H * obs.rate[k].subs(sub)
+            if xs in obs.lower_bounds:
+                v = sp.Max(v, obs.lower_bounds[xs])
+            nxt.append(v)
+
+    p = param_symbols(ctrl, arm)
+    joint_inputs = (Port("q", q), Port("dq", dq), Port("qd", qd), Port("dqd", dqd), Port("ddqd", ddqd))
+    step = FunctionSpec(
+        f"{arm.name}_{ctrl.id}_step",
+        f"One sample of controller {ctrl.id} on {arm.name} (SPEC §5): tau, next state, s, D_hat.",
+        joint_inputs + (Port("x", x), Port("p", p)),
+        (("tau", tau), ("x_next", sp.Matrix(nxt)), ("s", sp.Matrix(s)), ("D_hat", sp.Matrix(D_hat))),
+        {"x_next": [v.name for v in x]})
+    x0 = [obs.init[k].subs(observers.DQ, dq[i]) for k in range(nx) for i in range(n)]
+    init = FunctionSpec(
+        f"{arm.name}_{ctrl.id}_init",
+        f"Initial state of controller {ctrl.id} on {arm.name} from q(0), q'(0) (SPEC §5).",
+        (Port("q", q), Port("dq", dq), Port("p", p)),
+        (("x0", sp.Matrix(x0) if x0 else sp.zeros(0, 1)),),
+        {"x0": [v.name for v in x]})
+    return step, init
