@@ -120,6 +120,6 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
         if isinstance(out, Solve):
             outs.append(ca.solve(_matrix(tr, out.A), _matrix(tr, out.b)))
         else:
-            outs.append(_matrix(tr, out))
+            outs.append(ca.densify(_matrix(tr, out)))
     return ca.Function(spec.name, sx_inputs, outs,
                        [p.name for p in spec.inputs], [name for name, _ in spec.outputs], {"cse": True})

@@ -112,7 +112,7 @@ def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSp
         f"{arm.name}_{ctrl.id}_step",
         f"One sample of controller {ctrl.id} on {arm.name} (SPEC §5): tau, next state, s, D_hat.",
         joint_inputs + (Port("x", x), Port("p", p)),
-        (("tau", tau), ("x_next", sp.Matrix(nxt)), ("s", sp.Matrix(s)), ("D_hat", sp.Matrix(D_hat))),
+        (("tau", tau), ("x_next", sp.Matrix(nxt) if nxt else sp.zeros(0, 1)), ("s", sp.Matrix(s)), ("D_hat", sp.Matrix(D_hat))),
         {"x_next": [v.name for v in x]})
     x0 = [obs.init[k].subs(observers.DQ, dq[i]) for k in range(nx) for i in range(n)]
     init = FunctionSpec(

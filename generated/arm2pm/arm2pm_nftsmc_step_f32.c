@@ -35,7 +35,6 @@ extern "C" {
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
-#define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
@@ -79,9 +78,8 @@ CASADI_SYMBOL_EXPORT int arm2pm_nftsmc_step_f32_casadi_real_size(void) { return 
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {0, 1, 1};
 static const casadi_int casadi_s2[3] = {12, 1, 1};
-static const casadi_int casadi_s3[3] = {0, 0, 1};
 
-/* arm2pm_nftsmc_step_f32:(q[2],dq[2],qd[2],dqd[2],ddqd[2],x[0],p[12])->(tau[2],x_next[],s[2],D_hat[2]) */
+/* arm2pm_nftsmc_step_f32:(q[2],dq[2],qd[2],dqd[2],ddqd[2],x[0],p[12])->(tau[2],x_next[0],s[2],D_hat[2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -309,7 +307,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm2pm_nftsmc_step_f32_sparsity_in(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* arm2pm_nftsmc_step_f32_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s3;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     default: return 0;

@@ -1,0 +1,74 @@
+"""Shared helpers: random valid inputs for generated functions, and a lambdify reference."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from ftsmc.derive.spec import FunctionSpec, Solve
+from ftsmc.runtime import scenario
+
+_SIG = {"sig": lambda x, r: np.sign(x) * np.abs(x) ** r}
+
+
+def lambdify_spec(spec: FunctionSpec):
+    """Evaluate a FunctionSpec with SymPy lambdify (NumPy), Solve by numpy.linalg.solve."""
+    args = [list(p.symbols) for p in spec.inputs]
+    parts = []
+    for _, out in spec.outputs:
+        if isinstance(out, Solve):
+            fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"])
+            fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"])
+            parts.append(lambda *a, fa=fa, fb=fb: np.linalg.solve(np.array(fa(*a), float), np.array(fb(*a), float)))
+        else:
+            f = sp.lambdify(args, out, modules=[_SIG, "numpy"])
+            parts.append(lambda *a, f=f, shape=out.shape: np.array(f(*a), float).reshape(shape))
+    return lambda *a: [p(*[list(map(float, np.ravel(x))) for x in a]) for p in parts]
+
+
+def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
+    """Seeded inputs for a manifest entry: joint values in [-1.5, 1.5], parameters near valid defaults."""
+    scen = scenario.load()
+    cid = entry.get("controller")
+    defaults = scenario.controller_values(scen, cid) if cid else {}
+    defaults.update(scenario.plant_values(scen) if not cid else {})
+    out = []
+    for port in entry["inputs"]:
+        size = port["shape"][0] * port["shape"][1]
+        names = port.get("entries", [])
+        if port["name"].startswith("p"):
+            vals = []
+            for name in names:
+                base = defaults.get(name, 9.8 if name == "g" else 1.0)
+                vals.append(base * rng.uniform(0.9, 1.1))
+            out.append(np.array(vals))
+        elif port["name"] == "x":
+            # k3 entries must stay positive; others are observer states around the velocity scale
+            vals = [rng.uniform(5, 20) if n.startswith("k3") else rng.uniform(-2, 2) for n in names]
+            out.append(np.array(vals))
+        else:
+            out.append(rng.uniform(-1.5, 1.5, size))
+    return out
+
+
+@pytest.fixture(scope="session")
+def specs():
+    """Every FunctionSpec derive-all generates by default, by name."""
+    from ftsmc.derive.functions import controller_specs, default_models, dynamics_specs
+    out = {}
+    for arm, with_ctrl in default_models():
+        for s in dynamics_specs(arm) + (controller_specs(arm) if with_ctrl else []):
+            out[s.name] = s
+    return out
+
+
+@pytest.fixture(scope="session")
+def reference():
+    """The lambdify reference evaluator (as a fixture: tests run with --import-mode=importlib)."""
+    return lambdify_spec
+
+
+@pytest.fixture(scope="session")
+def inputs():
+    """The seeded random-input generator for manifest entries."""
+    return random_inputs
