@@ -27,6 +27,7 @@ from __future__ import annotations
 import importlib.resources
 import math
 import tomllib
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +40,7 @@ DEFAULT_RHO_MIN = 1.0
 """Default lower bound of ``lam2 b |e2|^(b-1)`` on the reaching region (an assumption; see module doc)."""
 
 _QUAD = dict(epsabs=0.0, epsrel=1e-12, limit=200)
+_QUAD_ACCEPT = 1e-9      # relative error estimate accepted when QUADPACK warns at its 1e-12 target
 
 
 class BoundError(ValueError):
@@ -159,6 +161,17 @@ def latex(exprs: Expressions) -> str:
     names = {s: _LATEX_NAMES[s.name] for s in _all_symbols(exprs) if s.name in _LATEX_NAMES}
     return "\n".join(f"{_LATEX_LHS.get(key, key)} = {sp.latex(expr, symbol_names=names)}"
                      for key, expr in exprs.items)
+
+
+def lambdify(exprs: Expressions, name: str) -> Callable[..., float]:
+    """Numeric function of ``exprs.symbols`` (in that order) for the expression ``name``.
+
+    The symbols are swapped for dummies first: the Lemma parameter is called ``gamma``, which
+    would otherwise shadow the Gamma function in the generated code.
+    """
+    dummies = [sp.Dummy(s.name) for s in exprs.symbols]
+    expr = exprs[name].xreplace(dict(zip(exprs.symbols, dummies)))
+    return sp.lambdify(dummies, expr, ["scipy", "math"])
 
 
 def _all_symbols(exprs: Expressions) -> set[sp.Symbol]:
@@ -283,10 +296,41 @@ class Lemma2Bound:
     residual_V: float
 
 
+def _quad(f, lo, hi, **kw) -> float:
+    """scipy quad at relative 1e-12; a warning is tolerated only if the error estimate is < 1e-9."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", integrate.IntegrationWarning)
+        value, err = integrate.quad(f, lo, hi, **_QUAD, **kw)
+    if caught and not err <= _QUAD_ACCEPT * abs(value):
+        raise BoundError(f"quadrature did not converge (estimate {value:.6g} +- {err:.2g}); "
+                         "parameters too extreme")
+    return value
+
+
+def _exp(log_value: float, what: str) -> float:
+    """``exp(log_value)``, or BoundError when the result is not a finite, nonzero double."""
+    if not log_value < 709.0:
+        raise BoundError(f"{what} overflows a double (log = {log_value:.6g}); parameters too extreme")
+    if not log_value > -708.0:
+        raise BoundError(f"{what} underflows a double (log = {log_value:.6g}); parameters too extreme")
+    return math.exp(log_value)
+
+
+def _log_rate(u: float, la: float, lb: float, p: float, k: float, gamma: float) -> float:
+    """log of (alpha V^p + beta V^k)^gamma at V = e^u, from la = log alpha, lb = log beta."""
+    x, y = la + p * u, lb + k * u
+    m = max(x, y)
+    return gamma * (m + math.log1p(math.exp(-abs(x - y))))
+
+
 def classical_time(alpha, beta, p, k, gamma) -> float:
     """T1 of Lemma 1, the paper's bound."""
     alpha, beta, p, k, gamma = _check_lemma1(alpha, beta, p, k, gamma)
-    return 1 / (alpha**gamma * (1 - p * gamma)) + 1 / (beta**gamma * (k * gamma - 1))
+    t_p = math.exp(-gamma * math.log(alpha)) / (1 - p * gamma) if -gamma * math.log(alpha) < 700 else math.inf
+    t_k = math.exp(-gamma * math.log(beta)) / (k * gamma - 1) if -gamma * math.log(beta) < 700 else math.inf
+    if not math.isfinite(t_p + t_k):
+        raise BoundError("T1 overflows a double; parameters too extreme")
+    return t_p + t_k
 
 
 def least_time(alpha, beta, p, k, gamma) -> float:
@@ -300,7 +344,7 @@ def least_time(alpha, beta, p, k, gamma) -> float:
     m_k = (k * gamma - 1) / (k - p)
     log_t = (special.gammaln(m_p) + special.gammaln(m_k) - special.gammaln(gamma)
              - gamma * math.log(alpha) - math.log(k - p) + m_p * (math.log(alpha) - math.log(beta)))
-    return math.exp(log_t)
+    return _exp(float(log_t), "T*")
 
 
 def lemma1(alpha, beta, p, k, gamma) -> Lemma1Bound:
@@ -310,33 +354,41 @@ def lemma1(alpha, beta, p, k, gamma) -> Lemma1Bound:
                        classical_time(alpha, beta, p, k, gamma), least_time(alpha, beta, p, k, gamma))
 
 
+def _log_residual(alpha, beta, p, k, gamma, theta, mu) -> float:
+    log_level = math.log(theta) - math.log1p(-mu)
+    return min((log_level / gamma - math.log(alpha)) / p, (log_level / gamma - math.log(beta)) / k)
+
+
 def residual_set(alpha, beta, p, k, gamma, theta, mu) -> float:
-    """V_res of Lemma 2: outside ``{V <= V_res}``, ``V' <= -mu (alpha V^p + beta V^k)^gamma``."""
+    """V_res of Lemma 2: outside ``{V <= V_res}``, ``V' <= -mu (alpha V^p + beta V^k)^gamma``.
+
+    ``V_res = min(alpha^(-1/p) (theta/(1-mu))^(1/(gamma p)), beta^(-1/k) (theta/(1-mu))^(1/(gamma k)))``.
+    """
     alpha, beta, p, k, gamma = _check_lemma1(alpha, beta, p, k, gamma)
     theta, mu = _check_theta_mu(theta, mu)
-    level = theta / (1 - mu)
-    return min(alpha ** (-1 / p) * level ** (1 / (gamma * p)),
-               beta ** (-1 / k) * level ** (1 / (gamma * k)))
+    return _exp(_log_residual(alpha, beta, p, k, gamma, theta, mu), "residual set V_res")
 
 
-def _lemma2_least(alpha, beta, p, k, gamma, theta, v_r) -> float:
-    """``int_{v_r}^inf dV / ((alpha V^p + beta V^k)^gamma - theta)`` by quadrature (finite pieces)."""
-    def rate(v):
-        return (alpha * v**p + beta * v**k) ** gamma - theta
+def _lemma2_least(alpha, beta, p, k, gamma, theta, log_v_r) -> float:
+    """``int_{V_r}^inf dV / ((alpha V^p + beta V^k)^gamma - theta)``, by quadrature in u = ln V.
 
-    v_c = (alpha / beta) ** (1 / (k - p))       # where the two powers are equal
-    hi = max(v_r, 4.0 * v_c)
-    total = 0.0
-    if hi > v_r:                                 # smooth over decades: integrate in u = ln V
-        lo_u, hi_u = math.log(v_r), math.log(hi)
-        total += integrate.quad(lambda u: math.exp(u) / rate(math.exp(u)), lo_u, hi_u, **_QUAD)[0]
-    # tail V = hi/t, t in (0, 1]: integrand = h(t) t^(k gamma - 2), h smooth and finite at t = 0
-    kg = k * gamma
+    In u the integrand ``exp(u - L) / (1 - theta exp(-L))``, L = log of the rate, is smooth and
+    decays exponentially (rate k gamma - 1); on [ln V_r, inf) theta exp(-L) <= 1 - mu < 1.
+    Breakpoints at the crossover of the two powers and a few of its widths.
+    """
+    la, lb = math.log(alpha), math.log(beta)
 
-    def h(t):
-        return hi / (hi**kg * (alpha * hi ** (p - k) * t ** (k - p) + beta) ** gamma - theta * t**kg)
+    def f(u):
+        lr = _log_rate(u, la, lb, p, k, gamma)
+        return math.exp(u - lr) / (1.0 - theta * math.exp(-lr))
 
-    total += integrate.quad(h, 0.0, 1.0, weight="alg", wvar=(kg - 2.0, 0.0), **_QUAD)[0]
+    u_c = (la - lb) / (k - p)                   # the two powers are equal here
+    width = 1.0 / (k - p)                       # the crossover spans a few of these in u
+    cuts = sorted({u for u in (u_c - 4 * width, u_c, u_c + 4 * width) if u > log_v_r})
+    edges = [log_v_r, *cuts, math.inf]
+    total = sum(_quad(f, lo, hi) for lo, hi in zip(edges, edges[1:]))
+    if not math.isfinite(total):
+        raise BoundError("Lemma 2 least time is not representable; parameters too extreme")
     return total
 
 
@@ -344,10 +396,11 @@ def lemma2(alpha, beta, p, k, gamma, theta, mu) -> Lemma2Bound:
     """Lemma 2: classical T2 = T1/mu, the least time to the residual set, and that set."""
     alpha, beta, p, k, gamma = _check_lemma1(alpha, beta, p, k, gamma)
     theta, mu = _check_theta_mu(theta, mu)
-    v_r = residual_set(alpha, beta, p, k, gamma, theta, mu)
+    log_v_r = _log_residual(alpha, beta, p, k, gamma, theta, mu)
     return Lemma2Bound(alpha, beta, p, k, gamma, theta, mu,
                        classical_time(alpha, beta, p, k, gamma) / mu,
-                       _lemma2_least(alpha, beta, p, k, gamma, theta, v_r), v_r)
+                       _lemma2_least(alpha, beta, p, k, gamma, theta, log_v_r),
+                       _exp(log_v_r, "residual set V_res"))
 
 
 # --------------------------------------------------------------------------- reaching stage
@@ -439,11 +492,14 @@ def sliding_exact(lam1, lam2, a, b) -> float:
         s = 0.0 if t == 0.0 else t**a * math.atan(hi / t)
         return hi / (s + lam1 * hi**a) ** r
 
-    total = integrate.quad(head, 0.0, lo, weight="alg", wvar=(-r, 0.0), **_QUAD)[0]
+    total = _quad(head, 0.0, lo, weight="alg", wvar=(-r, 0.0))
     if hi > lo:
-        total += integrate.quad(mid, math.log(lo), math.log(hi), **_QUAD)[0]
-    total += integrate.quad(tail, 0.0, 1.0, weight="alg", wvar=(a * r - 2.0, 0.0), **_QUAD)[0]
-    return lam2**r * total
+        total += _quad(mid, math.log(lo), math.log(hi))
+    total += _quad(tail, 0.0, 1.0, weight="alg", wvar=(a * r - 2.0, 0.0))
+    value = lam2**r * total
+    if not (math.isfinite(value) and value > 0):
+        raise BoundError("Ts* is not representable; parameters too extreme")
+    return value
 
 
 def sliding_bound(lam1, lam2, a, b) -> SlidingBound:

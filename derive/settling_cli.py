@@ -112,7 +112,7 @@ def _fmt(x) -> str:
 
 
 def _ratio(least, classical) -> str:
-    return "-" if least is None or classical is None or classical == 0 else f"{least / classical:.6f}"
+    return "-" if least is None or classical is None or classical == 0 else f"{least / classical:.6g}"
 
 
 def _table(rows) -> str:
@@ -228,7 +228,8 @@ def _run_design(args) -> str:
         "slide: classical closed form, least the exact worst case Ts*",
     ]
     if isinstance(d.reach, B.Lemma2Bound):
-        lines.append(f"  reaching ends in the residual set V = s's/2 <= {d.reach.residual_V:.6g}")
+        lines.append(f"  reaching ends in the residual set V = s's/2 <= {d.reach.residual_V:.6g}, not at s = 0;"
+                     " the slide bound is that of exact sliding (s = 0)")
     if d.observer is None:
         lines.append("  observer: not defined (no --observer-bound); the totals exclude it")
     if proposals:
@@ -248,7 +249,7 @@ def main(argv=None) -> int:
         args = _parser().parse_args(argv)
         run = {"lemma1": _run_lemma1, "lemma2": _run_lemma2, "design": _run_design}[args.command]
         text = run(args)
-    except (_UsageError, ValueError, OSError, tomllib.TOMLDecodeError) as exc:
+    except (_UsageError, ValueError, ArithmeticError, OSError, tomllib.TOMLDecodeError) as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         print(f"{PROG}: error: {message}", file=sys.stderr)
         sys.exit(2)
