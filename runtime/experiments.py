@@ -1,0 +1,175 @@
+"""``ftsmc simulate`` and ``ftsmc compare``: the paper's Section IV runs, written to a folder.
+
+Runs log every sample (metrics need the full rate, e.g. the chattering of sign laws);
+trajectory.csv keeps every ``log_every``-th row of it.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from . import metrics, scenario
+from .simulate import CONTROLLER_IDS, Trajectory, simulate
+
+
+def _add_common(p):
+    p.add_argument("--scenario", type=Path, default=None, help="TOML file merged over the default (SPEC §5)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one field, e.g. --set gains.kap1=10 (repeatable)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="one controller, one or all initial-state cases (Figs. 3-13)")
+    _add_common(p)
+    p.add_argument("--controller", default="proposed", help=f"one of {', '.join(CONTROLLER_IDS)}")
+    p.add_argument("--case", default="1", help="initial-state case 1..5, or all")
+    p.set_defaults(run=run_simulate)
+    p = sub.add_parser("compare", help="the seven controllers of SPEC §6 on all cases (Table II, Figs. 14-18)")
+    _add_common(p)
+    p.add_argument("--case", type=int, default=1, help="case shown in the table and figures (default 1)")
+    p.set_defaults(run=run_compare)
+
+
+def _load(args) -> dict:
+    scen = scenario.load(args.scenario, args.set)
+    return scen
+
+
+def _run(scen: dict, controller: str, case: int) -> tuple[Trajectory, dict]:
+    full = dict(scen, log_every=1)
+    traj = simulate(full, controller, case)
+    return traj, metrics.compute(traj, scen.get("settle_tol", 1e-3))
+
+
+def _decimate(traj: Trajectory, k: int) -> Trajectory:
+    sl = slice(None, None, k)
+    return replace(traj, t=traj.t[sl], q=traj.q[sl], dq=traj.dq[sl], qd=traj.qd[sl], tau=traj.tau[sl],
+                   s=traj.s[sl], D=traj.D[sl], D_hat=traj.D_hat[sl], k3=None if traj.k3 is None else traj.k3[sl],
+                   dt=traj.dt * k)
+
+
+def write_csv(traj: Trajectory, path: Path) -> None:
+    n = traj.q.shape[1]
+    blocks = [("q", traj.q), ("dq", traj.dq), ("qd", traj.qd), ("tau", traj.tau), ("s", traj.s),
+              ("D", traj.D), ("D_hat", traj.D_hat)] + ([("k3", traj.k3)] if traj.k3 is not None else [])
+    header = ["t"] + [f"{name}{j + 1}" for name, _ in blocks for j in range(n)]
+    data = np.column_stack([traj.t] + [b for _, b in blocks])
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows([[f"{v:.10g}" for v in row] for row in data])
+
+
+def _fmt(v) -> str:
+    return "n/a" if v is None else f"{v:.4g}"
+
+
+def print_metrics(title: str, m: dict) -> None:
+    print(title)
+    for key in metrics.KEYS:
+        print(f"  {key:15s} " + "  ".join(f"joint {j + 1}: {_fmt(v):>10s}" for j, v in enumerate(m[key])))
+
+
+def _figures(kind: str, *a) -> list[Path]:
+    try:
+        from . import plots
+    except ImportError:
+        return []
+    return getattr(plots, kind)(*a)
+
+
+def run_simulate(args) -> int:
+    scen = _load(args)
+    ncase = len(scen.get("cases", []))
+    cases = list(range(1, ncase + 1)) if args.case == "all" else [_case(args.case, ncase)]
+    args.out.mkdir(parents=True, exist_ok=True)
+    trajs, results = [], {}
+    for case in tqdm(cases, desc=f"simulate {args.controller}", unit="run", disable=len(cases) == 1):
+        traj, m = _run(scen, args.controller, case)
+        folder = args.out if len(cases) == 1 else args.out / f"case{case}"
+        folder.mkdir(parents=True, exist_ok=True)
+        write_csv(_decimate(traj, scen.get("log_every", 1)), folder / "trajectory.csv")
+        (folder / "metrics.json").write_text(json.dumps(m, indent=1) + "\n")
+        print_metrics(f"{args.controller}, case {case}:", m)
+        trajs.append(_decimate(traj, scen.get("log_every", 1)))
+        results[case] = m
+    if not args.no_figures:
+        figs = _figures("single_run_figures", trajs[0], args.out)
+        if len(cases) > 1:
+            labels = [f"case {c}: q0={scen['cases'][c - 1]['q0']}, dq0={scen['cases'][c - 1]['dq0']}" for c in cases]
+            figs += _figures("cases_figures", trajs, args.out, labels)
+        print(f"{len(figs)} figures in {args.out}")
+    if len(cases) > 1:
+        (args.out / "metrics.json").write_text(json.dumps({str(c): m for c, m in results.items()}, indent=1) + "\n")
+    return 0
+
+
+def _case(text: str, ncase: int) -> int:
+    try:
+        k = int(text)
+    except ValueError:
+        raise ValueError(f"--case must be an integer in 1..{ncase} or all (got {text!r})") from None
+    if not 1 <= k <= ncase:
+        raise ValueError(f"--case must be an integer in 1..{ncase} or all (got {k})")
+    return k
+
+
+def comparison(scen: dict, progress: bool = True) -> tuple[dict, dict]:
+    """Every controller on every case: ({cid: {case: metrics}}, {cid: {case: Trajectory}})."""
+    ncase = len(scen["cases"])
+    runs = [(c, k) for c in CONTROLLER_IDS for k in range(1, ncase + 1)]
+    table: dict = {c: {} for c in CONTROLLER_IDS}
+    trajs: dict = {c: {} for c in CONTROLLER_IDS}
+    for cid, case in tqdm(runs, desc="compare", unit="run", disable=not progress):
+        traj, m = _run(scen, cid, case)
+        table[cid][case], trajs[cid][case] = m, _decimate(traj, scen.get("log_every", 1))
+    return table, trajs
+
+
+def table_rows(table: dict, case: int) -> tuple[list[str], list[list]]:
+    """Header and rows of Table II: controller, metrics per joint, worst settling time over the cases."""
+    n = len(next(iter(table.values()))[case]["IAE"])
+    header = ["controller"] + [f"{k}_{j + 1}" for k in metrics.KEYS for j in range(n)] + ["settling_time_worst_case"]
+    rows = []
+    for cid, per_case in table.items():
+        m = per_case[case]
+        worst = [max(v) if None not in v else None
+                 for v in [[pc["settling_time"][j] for pc in per_case.values()] for j in range(n)]]
+        worst = None if None in worst else max(worst)
+        rows.append([cid] + [m[k][j] for k in metrics.KEYS for j in range(n)] + [worst])
+    return header, rows
+
+
+def run_compare(args) -> int:
+    scen = _load(args)
+    _case(str(args.case), len(scen.get("cases", [])))
+    args.out.mkdir(parents=True, exist_ok=True)
+    table, trajs = comparison(scen)
+    header, rows = table_rows(table, args.case)
+    with open(args.out / "table.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows([[r[0]] + ["" if v is None else f"{v:.6g}" for v in r[1:]] for r in rows])
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
+    st = ["", f"Settling time (s, max over joints) per case:", "",
+          "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " |",
+          "|---|" + "---|" * len(table["proposed"])]
+    for cid, per_case in table.items():
+        vals = [None if None in m["settling_time"] else max(m["settling_time"]) for _, m in sorted(per_case.items())]
+        st.append(f"| {cid} | " + " | ".join(_fmt(v) for v in vals) + " |")
+    (args.out / "table.md").write_text("\n".join(md + st) + "\n")
+    (args.out / "metrics.json").write_text(json.dumps({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()},
+                                                      indent=1) + "\n")
+    print("\n".join(md + st))
+    if not args.no_figures:
+        figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, args.out)
+        print(f"{len(figs)} figures in {args.out}")
+    return 0
