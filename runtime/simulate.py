@@ -74,15 +74,15 @@ def _ordered(values: dict, names: list[str], where: str) -> np.ndarray:
 
 
 def _sines(section: dict, nq: int, where: str) -> tuple[int, np.ndarray]:
-    """[offset (nq), amp, freq, phase (nq x K each, row-major)] for the C loop."""
+    """[offset (nq), freq, sin, cos (nq x K each, row-major)] for the C loop."""
     try:
         off = np.asarray(section["offset"], float).reshape(nq)
-        parts = [np.asarray(section[k], float) for k in ("amp", "freq", "phase")]
+        parts = [np.asarray(section[k], float) for k in ("freq", "sin", "cos")]
     except (KeyError, ValueError) as e:
-        raise scenario_mod.ScenarioError(f"{where} needs offset, amp, freq, phase for {nq} joints ({e})") from None
+        raise scenario_mod.ScenarioError(f"{where} needs offset, freq, sin, cos for {nq} joints ({e})") from None
     K = max(p.shape[1] if p.ndim == 2 else 0 for p in parts)
     if any(p.shape != (nq, K) for p in parts):
-        raise scenario_mod.ScenarioError(f"{where}.amp, freq and phase must all be {nq} x K lists")
+        raise scenario_mod.ScenarioError(f"{where}.freq, sin and cos must all be {nq} x K lists")
     return K, np.concatenate([off] + [p.ravel() for p in parts])
 
 
@@ -203,10 +203,9 @@ def run_c(prob: Problem) -> np.ndarray:
 
 
 def _sines_eval(K, spec, nq, t):
-    off, rest = spec[:nq], spec[nq:].reshape(3, nq, K)
-    amp, w, ph = rest
-    arg = w * t + ph
-    return (off + (amp * np.sin(arg)).sum(1), (amp * w * np.cos(arg)).sum(1), -(amp * w * w * np.sin(arg)).sum(1))
+    off, (w, a, b) = spec[:nq], spec[nq:].reshape(3, nq, K)
+    sn, cs = np.sin(w * t), np.cos(w * t)
+    return (off + (a * sn + b * cs).sum(1), (w * (a * cs - b * sn)).sum(1), -(w * w * (a * sn + b * cs)).sum(1))
 
 
 def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:

@@ -20,20 +20,20 @@
 #define FD_IW MAXI(XCAT(FD, _SZ_IW), 1)
 #define FD_W MAXI(XCAT(FD, _SZ_W), 1)
 
-/* x_i(t) = off_i + sum_j amp_ij sin(freq_ij t + phase_ij) and its first two derivatives;
- * spec = [off (NQ), amp (NQ*K), freq (NQ*K), phase (NQ*K)], row-major per joint. */
+/* x_i(t) = off_i + sum_j (a_ij sin(w_ij t) + b_ij cos(w_ij t)) and its first two derivatives;
+ * spec = [off (NQ), w (NQ*K), a (NQ*K), b (NQ*K)], row-major per joint. */
 static void sines(int K, const double *spec, double t, double *x, double *dx, double *ddx) {
-    const double *off = spec, *amp = spec + NQ, *frq = amp + NQ * K, *ph = frq + NQ * K;
+    const double *off = spec, *frq = spec + NQ, *a = frq + NQ * K, *b = a + NQ * K;
     int i, j;
     for (i = 0; i < NQ; ++i) {
         x[i] = off[i];
         if (dx) dx[i] = 0.0;
         if (ddx) ddx[i] = 0.0;
         for (j = 0; j < K; ++j) {
-            double a = amp[i * K + j], w = frq[i * K + j], arg = w * t + ph[i * K + j];
-            x[i] += a * sin(arg);
-            if (dx) dx[i] += a * w * cos(arg);
-            if (ddx) ddx[i] -= a * w * w * sin(arg);
+            double w = frq[i * K + j], sn = sin(w * t), cs = cos(w * t), ai = a[i * K + j], bi = b[i * K + j];
+            x[i] += ai * sn + bi * cs;
+            if (dx) dx[i] += w * (ai * cs - bi * sn);
+            if (ddx) ddx[i] -= w * w * (ai * sn + bi * cs);
         }
     }
 }
