@@ -24,9 +24,7 @@ Conventions fixed here (SPEC §4 leaves them open):
 """
 from __future__ import annotations
 
-import importlib.resources
 import math
-import tomllib
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -512,34 +510,10 @@ def sliding_bound(lam1, lam2, a, b) -> SlidingBound:
 # --------------------------------------------------------------------------- scenario
 
 
-def _merge(base: Mapping, over: Mapping) -> dict:
-    """Recursive dict merge: ``over`` wins, only for the keys it names."""
-    out = dict(base)
-    for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
-def default_scenario() -> dict:
-    """SPEC §5 scenario, read from the package data ``ftsmc.runtime/scenarios/default.toml``."""
-    res = importlib.resources.files("ftsmc.runtime") / "scenarios" / "default.toml"
-    return tomllib.loads(res.read_text(encoding="utf-8"))
-
-
-def load_scenario(path: str | Path | None = None, overrides: Mapping | None = None) -> dict:
-    """The default scenario, with a TOML file and then ``overrides`` merged over it.
-
-    Raises OSError (unreadable file) or tomllib.TOMLDecodeError (bad TOML).
-    """
-    sc = default_scenario()
-    if path is not None:
-        sc = _merge(sc, tomllib.loads(Path(path).read_text(encoding="utf-8")))
-    if overrides:
-        sc = _merge(sc, overrides)
-    return sc
+def load_scenario(path: str | Path | None = None, overrides=()) -> dict:
+    """The scenario of SPEC §5 with a TOML file and ``key=value`` overrides (ftsmc.runtime.scenario)."""
+    from ftsmc.runtime import scenario
+    return scenario.load(path, list(overrides))
 
 
 BOUND_GAINS = ("lam1", "lam2", "a", "b", "kap1", "kap2", "nu1", "nu2")

@@ -14,7 +14,6 @@ import argparse
 import json
 import math
 import sys
-import tomllib
 
 from . import bounds as B
 
@@ -38,31 +37,6 @@ def _finite(text: str) -> float:
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"must be finite (got {text!r})")
     return v
-
-
-def _assignment(text: str) -> tuple[str, object]:
-    """``gains.kap1=10`` -> ("gains.kap1", 10.0); the value is read as a TOML value."""
-    key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (got {text!r})")
-    try:
-        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        raise argparse.ArgumentTypeError(f"value of {key.strip()} is not a TOML value (got {value!r})") from None
-    return key.strip(), parsed
-
-
-def _nest(assignments) -> dict:
-    out: dict = {}
-    for key, value in assignments:
-        node = out
-        *parents, last = key.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise B.BoundError(f"--set {key}: {part} is not a table")
-        node[last] = value
-    return out
 
 
 def _parser() -> _Parser:
@@ -89,7 +63,7 @@ def _parser() -> _Parser:
     d = sub.add_parser("design", parents=[common],
                        help="stage bounds and total for a scenario's gains (default: SPEC §5)")
     d.add_argument("--scenario", metavar="FILE", help="TOML scenario merged over the default one")
-    d.add_argument("--set", dest="assign", metavar="KEY=VALUE", type=_assignment, action="append",
+    d.add_argument("--set", dest="assign", metavar="KEY=VALUE", action="append",
                    default=[], help="override one scenario field, e.g. gains.kap1=10 (repeatable)")
     d.add_argument("--rho-min", type=_finite, default=B.DEFAULT_RHO_MIN,
                    help="assumed lower bound of lam2 b |e2|^(b-1) while reaching (default 1; "
@@ -188,7 +162,7 @@ def _design_json(d: B.DesignBounds, proposals) -> dict:
 
 
 def _run_design(args) -> str:
-    sc = B.load_scenario(args.scenario, _nest(args.assign))
+    sc = B.load_scenario(args.scenario, args.assign or [])
     gains, n = B.scenario_gains(sc)
     d = B.design(gains, n, args.rho_min, args.observer_bound, args.theta, args.mu)
     proposals = None
@@ -249,7 +223,7 @@ def main(argv=None) -> int:
         args = _parser().parse_args(argv)
         run = {"lemma1": _run_lemma1, "lemma2": _run_lemma2, "design": _run_design}[args.command]
         text = run(args)
-    except (_UsageError, ValueError, ArithmeticError, OSError, tomllib.TOMLDecodeError) as exc:
+    except (_UsageError, ValueError, ArithmeticError, OSError) as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         print(f"{PROG}: error: {message}", file=sys.stderr)
         sys.exit(2)

@@ -412,7 +412,7 @@ def test_cli_tables_and_latex(capsys):
     (["design", "--set", "gains.b=2.5"], "1 < b < 2"),
     (["design", "--set", "gains.nu2=0.5"], "nu2 must be > 1"),
     (["design", "--rho-min", "0"], "rho_min must be > 0"),
-    (["design", "--scenario", "/nonexistent/scenario.toml"], "No such file"),
+    (["design", "--scenario", "/nonexistent/scenario.toml"], "does not exist"),
     ([], "required"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(capsys, args, text):
