@@ -73,6 +73,9 @@ def _parser() -> _Parser:
     d.add_argument("--theta", type=_finite,
                    help="observer residual: reaching by Lemma 2 with this theta (needs --mu)")
     d.add_argument("--mu", type=_finite, help="0 < mu < 1, with --theta")
+    d.add_argument("--observed", type=int, default=0, metavar="N",
+                   help="also simulate the proposed closed loop (C) from the scenario's cases and N random "
+                        "initial errors, and report the worst settling time seen")
     d.add_argument("--target-T", type=_finite, metavar="T",
                    help="propose the smallest scaling of (kap1, kap2), and of lam1, meeting T")
     return parser
@@ -161,16 +164,42 @@ def _design_json(d: B.DesignBounds, proposals) -> dict:
     return out
 
 
+def observed_worst(sc: dict, n_random: int, seed: int = 0) -> dict:
+    """Worst settling time of the proposed closed loop over the scenario's cases and ``n_random``
+    seeded initial states (q(0) = qd(0) + U(-1, 1), q'(0) = qd'(0) + U(-1, 1)); simulated in C."""
+    if n_random < 0:
+        raise B.BoundError(f"--observed must be >= 0 (got {n_random})")
+    import numpy as np
+    from ftsmc.runtime import metrics
+    from ftsmc.runtime.simulate import simulate
+    rng = np.random.default_rng(seed)
+    ref = sc["reference"]
+    q_ref = np.asarray(ref["offset"], float) + np.asarray(ref["cos"], float).sum(1)
+    dq_ref = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
+    cases = list(sc["cases"]) + [{"q0": list(q_ref + rng.uniform(-1, 1, q_ref.size)),
+                                  "dq0": list(dq_ref + rng.uniform(-1, 1, q_ref.size))} for _ in range(n_random)]
+    run = dict(sc, cases=cases, log_every=1)
+    worst = 0.0
+    for k in range(1, len(cases) + 1):
+        ts = metrics.compute(simulate(run, "proposed", k), sc.get("settle_tol", 1e-3))["settling_time"]
+        worst = float("inf") if None in ts else max(worst, *ts)
+    return {"worst": worst if np.isfinite(worst) else None, "runs": len(cases)}
+
+
 def _run_design(args) -> str:
     sc = B.load_scenario(args.scenario, args.assign or [])
     gains, n = B.scenario_gains(sc)
     d = B.design(gains, n, args.rho_min, args.observer_bound, args.theta, args.mu)
+    observed = observed_worst(sc, args.observed) if args.observed else None
     proposals = None
     if args.target_T is not None:
         proposals = B.propose_scaling(gains, n, args.target_T, args.rho_min, args.observer_bound,
                                       args.theta, args.mu)
     if args.json:
-        return json.dumps(_design_json(d, proposals))
+        out = _design_json(d, proposals)
+        if observed is not None:
+            out["observed"] = observed
+        return json.dumps(out)
     r, s = d.reaching, d.slide
     values = (f"T_reach = {d.reach.T_classical:.10g} (least {d.reach.T_least:.10g}), "
               f"T_s = {s.Ts_closed:.10g}, T_s^* = {s.Ts_exact:.10g}, "
@@ -206,6 +235,10 @@ def _run_design(args) -> str:
                      " the slide bound is that of exact sliding (s = 0)")
     if d.observer is None:
         lines.append("  observer: not defined (no --observer-bound); the totals exclude it")
+    if observed is not None:
+        w = "did not settle in some run" if observed["worst"] is None else f"{observed['worst']:.4g} s"
+        lines += ["", f"Observed (proposed closed loop, {observed['runs']} initial states): worst settling time {w}"
+                      f" vs least total bound {d.total_least:.4g} s"]
     if proposals:
         lines += ["", f"Target: least total < {args.target_T:g} s (now {d.total_least:.6g} s)"]
         for p in proposals:

@@ -431,3 +431,16 @@ def test_cli_bad_toml_is_one_line_exit_2(capsys, tmp_path):
         settling_cli.main(["design", "--scenario", str(f)])
     err = capsys.readouterr().err
     assert ex.value.code == 2 and len(err.strip().splitlines()) == 1 and "error" in err
+
+
+def test_observed_settling_never_exceeds_the_bound():
+    """Closed loop (C) from the five cases and random initial errors: the worst observed settling time
+    stays below the least total bound (reach by Lemma 1 with rho_min = 1, plus the exact sliding Ts*)."""
+    import json
+    r = subprocess.run([sys.executable, "-m", "ftsmc.derive.settling_cli", "design", "--json", "--observed", "10"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["observed"]["runs"] == 15
+    assert out["observed"]["worst"] is not None
+    assert 0 < out["observed"]["worst"] <= out["total"]["least"] <= out["total"]["classical"]
