@@ -1,0 +1,50 @@
+"""CasADi's C output as ftsmc ships it: options and the fixes its raw output needs.
+
+Shared by ``derive-all`` (generated/) and ``ftsmc export --bake`` so both emit the same C.
+SymPy-free: it only knows CasADi Functions and C text.
+"""
+from __future__ import annotations
+
+import re
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+FLOAT_SUFFIX = "_f32"
+_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
+         "sqrt", "pow", "fabs", "floor", "ceil", "fmin", "fmax", "fmod", "erf", "copysign")
+_MATH_CALL = re.compile(r"(?<![\w.])(" + "|".join(_MATH) + r")\(")
+_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:e[+-]?\d+)?|\d+e[+-]?\d+)(?![\w.])")
+_BODY = "static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {\n"
+_RELEASE = re.compile(r"void \w+_release\(int mem\) \{\n")
+_UNUSED = "  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n"
+
+
+def single_precision(text: str) -> str:
+    """CasADi's casadi_real=float output still calls double math and writes double literals
+    (STYLE.md trap: ~20x the instructions on a Cortex-M4F); rename the calls to their float
+    forms and suffix the literals."""
+    text = _MATH_CALL.sub(lambda m: m.group(1) + "f(", text)
+    return _LITERAL.sub(lambda m: m.group(1) + "f", text)
+
+
+def generate(f: ca.Function, precision: str, note: str) -> tuple[str, str]:
+    """C source and header of ``f`` (casadi_int int; casadi_real double or float), ``note`` on top."""
+    if precision not in ("double", "float"):
+        raise ValueError(f"precision must be double or float (got {precision!r})")
+    opts = {"with_header": True, "casadi_int": "int", "casadi_real": precision}
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f.name() + ".c", opts)
+        cg.add(f)
+        cg.generate(tmp + "/")
+        c = Path(tmp, f.name() + ".c").read_text()
+        h = Path(tmp, f.name() + ".h").read_text()
+    if c.count(_BODY) != 1:
+        raise RuntimeError(f"{f.name()}: unexpected CasADi output (function body not found)")
+    # -Wextra: CasADi passes work pointers and memory ids a function may not use
+    c = c.replace(_BODY, _BODY + _UNUSED)
+    c = _RELEASE.sub(lambda m: m.group(0) + "  (void)mem;\n", c)
+    if precision == "float":
+        c = single_precision(c)
+    return note + c, note + h
