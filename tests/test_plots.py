@@ -1,0 +1,125 @@
+"""runtime/plots.py: each figure function writes the expected, non-empty PNGs (short runs)."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ftsmc.runtime import plots, scenario
+from ftsmc.runtime.simulate import CONTROLLER_IDS, Trajectory, simulate
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+SINGLE = ["fig03_position_tracking.png", "fig04_velocity_tracking.png", "fig05_tracking_errors.png",
+          "fig06_control_torques.png", "fig07_sliding_variables.png", "fig08_disturbance_estimation.png"]
+CASES = ["fig09_cases_position_tracking.png", "fig10_cases_position_errors.png",
+         "fig11_cases_velocity_tracking.png", "fig12_cases_velocity_errors.png",
+         "fig13_cases_control_torques.png", "fig13b_cases_settling_times.png"]
+COMPARE = ["fig14_compare_position_tracking.png", "fig15_compare_velocity_tracking.png",
+           "fig16_compare_position_errors.png", "fig16b_compare_sliding_variables.png",
+           "fig17_compare_control_torques.png", "fig18_compare_observer_errors.png",
+           "table2_compare_indices.png"]
+
+
+@pytest.fixture(scope="module")
+def short():
+    """The default scenario over 1 s (joint 2 has not settled yet: exercises 'not settled')."""
+    return scenario.load(overrides=["horizon=1.0"])
+
+
+def _check(paths, names, out):
+    assert [p.name for p in paths] == names
+    for p in paths:
+        assert p.parent == out
+        data = p.read_bytes()
+        assert data.startswith(PNG) and len(data) > 10_000, p.name
+
+
+def _synthetic(controller="nftsmc", case=1, n=2, rows=400, with_k3=False) -> Trajectory:
+    t = np.arange(rows) * 0.005
+    qd = np.column_stack([np.sin(t + j) for j in range(n)])
+    q = qd + np.exp(-3 * t)[:, None] * (0.3 + 0.1 * np.arange(n))
+    tau = 10 * np.sin(3 * t)[:, None] + np.sign(np.sin(200 * t))[:, None] * np.ones(n)
+    D = np.cos(2 * t)[:, None] * np.ones(n)
+    Dh = D * (1 - np.exp(-10 * t))[:, None] if controller in plots.OBSERVER_IDS else np.zeros_like(D)
+    return Trajectory(controller, case, t, q, np.gradient(q, t, axis=0), qd, tau, q - qd, D, Dh,
+                      np.full((rows, n), 5.0) if with_k3 else None, 0.005)
+
+
+def test_single_run_figures(short, tmp_path):
+    traj = simulate(short, "proposed", 1)
+    assert traj.k3 is not None
+    _check(plots.single_run_figures(traj, tmp_path), SINGLE + ["fig08b_adaptive_gain.png"], tmp_path)
+
+
+def test_single_run_without_adaptive_gain(tmp_path):
+    out = tmp_path / "new" / "folder"       # created if missing
+    _check(plots.single_run_figures(_synthetic("ftdo"), out), SINGLE, out)
+
+
+def test_cases_figures(short, tmp_path):
+    trajs = [simulate(short, "proposed", k) for k in (1, 2, 5)]
+    _check(plots.cases_figures(trajs, tmp_path), CASES, tmp_path)
+    assert plots.case_label(trajs[0]) == "case 1: q0=[0.25, 2.1], dq0=[0, 0]"
+
+
+def test_cases_figures_with_labels_and_metrics(tmp_path):
+    from ftsmc.runtime import metrics
+    trajs = [_synthetic("proposed", k, with_k3=True) for k in (1, 2)]
+    ms = [metrics.compute(t) for t in trajs]
+    _check(plots.cases_figures(trajs, tmp_path, labels=["first", "second"], metrics=ms), CASES, tmp_path)
+    with pytest.raises(ValueError, match="labels"):
+        plots.cases_figures(trajs, tmp_path, labels=["only one"])
+    with pytest.raises(ValueError, match="metrics"):
+        plots.cases_figures(trajs, tmp_path, metrics=ms[:1])
+
+
+def test_compare_figures(short, tmp_path):
+    trajs = {c: simulate(short, c, 1) for c in CONTROLLER_IDS}
+    _check(plots.compare_figures(trajs, tmp_path), COMPARE, tmp_path)
+
+
+def test_compare_figures_without_observers(tmp_path):
+    """No observer-based controller: no Fig. 18; indices given by the caller are used."""
+    from ftsmc.runtime import metrics
+    trajs = {c: _synthetic(c) for c in ("nftsmc", "ntsmc")}
+    ms = {c: metrics.compute(t) for c, t in trajs.items()}
+    names = [n for n in COMPARE if not n.startswith("fig18")]
+    _check(plots.compare_figures(trajs, tmp_path, metrics=ms), names, tmp_path)
+    with pytest.raises(ValueError, match="metrics"):
+        plots.compare_figures(trajs, tmp_path, metrics={"nftsmc": ms["nftsmc"]})
+
+
+def test_colours_are_fixed_per_controller():
+    assert set(plots.CONTROLLER_COLORS) == set(CONTROLLER_IDS)
+    assert len(set(plots.CONTROLLER_COLORS.values())) == len(CONTROLLER_IDS)
+    assert plots.controller_color("proposed") == plots.CONTROLLER_COLORS["proposed"]
+    assert plots.controller_color("unknown", 3) not in plots.CONTROLLER_COLORS.values()
+
+
+def test_fallback_indices_follow_spec(short):
+    """The fallback used while metrics.py is absent agrees with metrics.compute."""
+    from ftsmc.runtime import metrics
+    traj = simulate(dict(short, log_every=1), "ftdo", 1)
+    got, want = plots._spec_indices(traj, 1e-3), metrics.compute(traj, settle_tol=1e-3)
+    for key in metrics.KEYS:
+        w = np.array(want[key], dtype=float)        # None (not settled) -> NaN
+        np.testing.assert_allclose(got[key], w, rtol=1e-12, equal_nan=True, err_msg=key)
+    assert plots.indices(traj) == want
+
+
+CODE = """
+import sys, tempfile, numpy as np
+from ftsmc.runtime import plots
+from ftsmc.runtime.simulate import Trajectory
+t = np.linspace(0, 1, 50); z = np.zeros((50, 2)); q = np.column_stack([np.sin(t), np.cos(t)])
+plots.single_run_figures(Trajectory("sto", 1, t, q, z, q * 0.9, z, z, z, z, None, t[1]), tempfile.mkdtemp())
+assert "matplotlib.pyplot" not in sys.modules, "pyplot imported"
+"""
+
+
+def test_no_pyplot_no_backend_change():
+    """Using plots leaves pyplot unloaded, so a notebook keeps its inline backend."""
+    subprocess.run([sys.executable, "-c", CODE], check=True, timeout=120)
