@@ -10,7 +10,7 @@ from pathlib import Path
 import casadi as ca
 import sympy as sp
 
-from ftsmc.runtime.ccode import FLOAT_SUFFIX, generate
+from ftsmc.runtime.ccode import FLOAT_SUFFIX, generate, work_sizes
 
 from .bridge import to_casadi
 from .conditions import Condition
@@ -43,8 +43,6 @@ def render_function(spec: FunctionSpec, folder: str, meta: dict) -> tuple[dict, 
              "outputs": [_port_json(name, f.size_out(i), (spec.output_entries or {}).get(name))
                          for i, (name, _) in enumerate(spec.outputs)],
              "n_instructions": int(f.n_instructions()), "n_nodes": int(f.n_nodes()),
-             "work": {"sz_arg": int(f.sz_arg()), "sz_res": int(f.sz_res()),
-                      "sz_iw": int(f.sz_iw()), "sz_w": int(f.sz_w())},
              "files": {}}
     for precision, suffix in (("double", ""), ("float", FLOAT_SUFFIX)):
         g = f if not suffix else ca.Function(spec.name + suffix, f.sx_in(), f.call(f.sx_in()),
@@ -52,6 +50,9 @@ def render_function(spec: FunctionSpec, folder: str, meta: dict) -> tuple[dict, 
         c, h = generate(g, precision, _HEADER_NOTE)
         rel_c, rel_h = f"{folder}/{g.name()}.c", f"{folder}/{g.name()}.h"
         files[rel_c], files[rel_h] = c.encode(), h.encode()
+        work = {f"sz_{k.lower()}": v for k, v in work_sizes(h, g.name()).items()}
+        if entry.setdefault("work", work) != work:
+            raise RuntimeError(f"{g.name()}: work sizes differ between precisions")
         entry["files"][precision] = {"symbol": g.name(), "c": rel_c, "h": rel_h,
                                      "sha256": {"c": _sha(files[rel_c]), "h": _sha(files[rel_h])}}
     rel_ser = f"{folder}/{spec.name}.casadi"

@@ -48,3 +48,15 @@ def generate(f: ca.Function, precision: str, note: str) -> tuple[str, str]:
     if precision == "float":
         c = single_precision(c)
     return note + c, note + h
+
+
+def work_sizes(header: str, symbol: str) -> dict[str, int]:
+    """The ``<symbol>_SZ_ARG/RES/IW/W`` macros of a generated header: the work arrays the C needs
+    (smaller than the CasADi Function's own sz_w, since the C uses local variables)."""
+    out = {}
+    for key in ("ARG", "RES", "IW", "W"):
+        m = re.search(rf"#define {re.escape(symbol)}_SZ_{key} (\d+)", header)
+        if not m:
+            raise RuntimeError(f"{symbol}: header has no {symbol}_SZ_{key}")
+        out[key] = int(m.group(1))
+    return out

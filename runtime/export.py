@@ -17,7 +17,7 @@ import casadi as ca
 
 from . import scenario
 from .build import generated_dir, manifest
-from .ccode import FLOAT_SUFFIX, generate
+from .ccode import FLOAT_SUFFIX, generate, work_sizes
 from .simulate import check_conditions
 
 MODEL = "arm2pm"
@@ -95,17 +95,6 @@ def _c_real(v: float, precision: str) -> str:
     return repr(float(v)) + ("f" if precision == "float" else "")
 
 
-def _sz_macros(header: str, symbol: str) -> dict[str, int]:
-    """The ``<symbol>_SZ_*`` macros CasADi writes in the header."""
-    out = {}
-    for key in ("ARG", "RES", "IW", "W"):
-        m = re.search(rf"#define {re.escape(symbol)}_SZ_{key} (\d+)", header)
-        if not m:
-            raise RuntimeError(f"{symbol}: header has no {symbol}_SZ_{key}")
-        out[key] = int(m.group(1))
-    return out
-
-
 def _wrap(items: list[str], macro: bool = True, indent: str = "    ", width: int = 96) -> str:
     """Comma-separated ``items`` wrapped into lines (with backslash continuations for a macro)."""
     lines, cur = [], ""
@@ -172,7 +161,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
                 shutil.copyfile(gen / files[key], out / "src" / Path(files[key]).name)
             provenance.append(f"| `src/{Path(files['c']).name}` | copied from `generated/{files['c']}` (sha256 {files['sha256']['c'][:16]}…) |")
         symbols[kind] = sym
-        sizes[kind] = _sz_macros(h, sym)
+        sizes[kind] = work_sizes(h, sym)
 
     nq = port(step_e, "q")["shape"][0]
     x_names = port(step_e, "x")["entries"]
