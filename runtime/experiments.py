@@ -78,10 +78,7 @@ def print_metrics(title: str, m: dict) -> None:
 
 
 def _figures(kind: str, *a) -> list[Path]:
-    try:
-        from . import plots
-    except ImportError:
-        return []
+    from . import plots        # matplotlib only when figures are asked for
     return getattr(plots, kind)(*a)
 
 
@@ -104,7 +101,8 @@ def run_simulate(args) -> int:
         figs = _figures("single_run_figures", trajs[0], args.out)
         if len(cases) > 1:
             labels = [f"case {c}: q0={scen['cases'][c - 1]['q0']}, dq0={scen['cases'][c - 1]['dq0']}" for c in cases]
-            figs += _figures("cases_figures", trajs, args.out, labels)
+            figs += _figures("cases_figures", trajs, args.out, labels, scen.get("settle_tol", 1e-3),
+                             [results[c] for c in cases])
         print(f"{len(figs)} figures in {args.out}")
     if len(cases) > 1:
         (args.out / "metrics.json").write_text(json.dumps({str(c): m for c, m in results.items()}, indent=1) + "\n")
@@ -170,6 +168,7 @@ def run_compare(args) -> int:
                                                       indent=1) + "\n")
     print("\n".join(md + st))
     if not args.no_figures:
-        figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, args.out)
+        figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, args.out,
+                        scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})
         print(f"{len(figs)} figures in {args.out}")
     return 0

@@ -46,8 +46,7 @@ central differences, error ~ dt^2 |qd'''| / 6, below 1e-6 rad/s for the default 
 
 Indices (bar charts) come from the caller's ``metrics=`` argument when given (pass the
 ``metrics.compute`` results of full-rate runs when the trajectories plotted are decimated: the
-chattering index depends on the sampling), else from ``metrics.compute`` on the trajectories given,
-else (metrics.py absent) from :func:`_spec_indices`, the SPEC section 5 definitions.
+chattering index depends on the sampling), else from ``metrics.compute`` on the trajectories given.
 """
 from __future__ import annotations
 
@@ -55,6 +54,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from . import metrics
 
 __all__ = ["single_run_figures", "cases_figures", "compare_figures", "indices", "controller_color",
            "case_label", "CONTROLLER_COLORS", "CONTROLLER_NAMES", "OBSERVER_IDS"]
@@ -111,50 +112,13 @@ def _horizon(traj) -> float:
 
 
 def _settling(traj, tol: float) -> list[float]:
-    """Last time |e1| > tol per joint (0 when it never is)."""
-    out = []
-    for j in range(traj.e1.shape[1]):
-        above = np.nonzero(np.abs(traj.e1[:, j]) > tol)[0]
-        out.append(float(traj.t[above[-1]]) if above.size else 0.0)
-    return out
+    """Settling time per joint (metrics.settling_times; NaN when not settled)."""
+    return [np.nan if v is None else v for v in metrics.settling_times(traj.t, traj.e1, tol)]
 
 
-def _trapz(y, x):
-    f = getattr(np, "trapezoid", None) or np.trapz
-    return float(f(y, x)) if len(x) > 1 else 0.0
-
-
-def indices(traj, settle_tol: float = 1e-3) -> dict[str, list[float]]:
-    """IAE, ITAE, ISV, settling_time, chattering, observer_error per joint.
-
-    ``metrics.compute`` when :mod:`ftsmc.runtime.metrics` exists; else the SPEC section 5
-    definitions computed here (trapezoidal integrals over the logged rows)."""
-    try:
-        from ftsmc.runtime import metrics
-    except ImportError:
-        metrics = None
-    if metrics is not None and hasattr(metrics, "compute"):
-        return metrics.compute(traj, settle_tol=settle_tol)
-    return _spec_indices(traj, settle_tol)
-
-
-def _spec_indices(traj, settle_tol: float) -> dict[str, list[float]]:
-    """The fallback of :func:`indices` (NaN where metrics.compute gives None)."""
-    t, e, tau = traj.t, np.abs(traj.e1), traj.tau
-    n = e.shape[1]
-    ts = [v if v < t[-1] else float("nan") for v in _settling(traj, settle_tol)]   # above at the end: not settled
-    half = t >= t[-1] / 2 if len(t) else t
-    span = max(t[half][-1] - t[half][0], traj.dt) if half.any() else traj.dt
-    out = {"IAE": [], "ITAE": [], "ISV": [], "settling_time": ts, "chattering": [], "observer_error": []}
-    for j in range(n):
-        out["IAE"].append(_trapz(e[:, j], t))
-        out["ITAE"].append(_trapz(t * e[:, j], t))
-        out["ISV"].append(_trapz(tau[:, j] ** 2, t))
-        out["chattering"].append(float(np.abs(np.diff(tau[half, j])).sum() / span))
-        after = t > ts[j]
-        err = np.abs(traj.D[after, j] - traj.D_hat[after, j])
-        out["observer_error"].append(float(err.max()) if err.size else float("nan"))
-    return out
+def indices(traj, settle_tol: float = 1e-3) -> dict[str, list]:
+    """IAE, ITAE, ISV, settling_time, chattering, observer_error per joint (metrics.compute)."""
+    return metrics.compute(traj, settle_tol=settle_tol)
 
 
 def case_label(traj, k: int | None = None) -> str:

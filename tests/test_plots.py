@@ -99,17 +99,6 @@ def test_colours_are_fixed_per_controller():
     assert plots.controller_color("unknown", 3) not in plots.CONTROLLER_COLORS.values()
 
 
-def test_fallback_indices_follow_spec(short):
-    """The fallback used while metrics.py is absent agrees with metrics.compute."""
-    from ftsmc.runtime import metrics
-    traj = simulate(dict(short, log_every=1), "ftdo", 1)
-    got, want = plots._spec_indices(traj, 1e-3), metrics.compute(traj, settle_tol=1e-3)
-    for key in metrics.KEYS:
-        w = np.array(want[key], dtype=float)        # None (not settled) -> NaN
-        np.testing.assert_allclose(got[key], w, rtol=1e-12, equal_nan=True, err_msg=key)
-    assert plots.indices(traj) == want
-
-
 CODE = """
 import sys, tempfile, numpy as np
 from ftsmc.runtime import plots
