@@ -128,6 +128,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", type=Path, default=None, help="validate this scenario's gains (default: SPEC §5)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     args = ap.parse_args(argv)
+    t0 = time.perf_counter()
     out = args.out or _generated_dir()
     try:
         from ftsmc.runtime import scenario
@@ -140,7 +141,6 @@ def main(argv=None) -> int:
         msg = f"missing scenario field {e}" if isinstance(e, KeyError) else str(e)
         print(f"derive-all: error: {msg}", file=sys.stderr)
         return 2
-    t0 = time.perf_counter()
     files = render_all(arms, progress=not args.quiet)
     if args.check:
         bad = stale(files, out)
