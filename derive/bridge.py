@@ -105,6 +105,25 @@ def _matrix(tr: _Translator, m: sp.Matrix) -> ca.SX:
     return out
 
 
+def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
+    """``A^-1 b`` for a symmetric positive definite A by a dense LDL^T factorisation: no square
+    roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6."""
+    n = A.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        D[j] = A[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))) / D[j]
+    y = [None] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+    return ca.vertcat(*x)
+
+
 def to_casadi(spec: FunctionSpec) -> ca.Function:
     """A CasADi SX Function with the spec's named inputs and outputs (same order)."""
     spec.free_symbols_ok()
@@ -118,7 +137,8 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
     outs = []
     for _, out in spec.outputs:
         if isinstance(out, Solve):
-            outs.append(ca.solve(_matrix(tr, out.A), _matrix(tr, out.b)))
+            A, b = _matrix(tr, out.A), _matrix(tr, out.b)
+            outs.append(ldl_solve(A, b) if out.symmetric else ca.solve(A, b))
         else:
             outs.append(ca.densify(_matrix(tr, out)))
     return ca.Function(spec.name, sx_inputs, outs,

@@ -66,6 +66,39 @@ def _trig_collect(expr: sp.Expr) -> sp.Expr:
     return sp.collect(e, trig, sp.factor_terms)
 
 
+def absolute_angle_trig(exprs: sp.Matrix, q: tuple) -> sp.Matrix:
+    """Rewrite cos/sin of relative angle sums q_(j+1) + ... + q_k through the absolute angles
+    theta_k = q1 + ... + qk: cos(theta_k - theta_j) = cos theta_k cos theta_j + sin theta_k sin theta_j.
+
+    A chain of n links then needs 2n trig evaluations instead of up to n(n+1); the rewrite is kept
+    only when it lowers the number of distinct trig terms (not for n = 2, where both need four).
+    """
+    index = {qk: k for k, qk in enumerate(q)}
+    theta = [sum(q[: k + 1]) for k in range(len(q))]
+
+    def span(arg):
+        ks = sorted(index.get(t, -1) for t in sp.Add.make_args(arg))
+        return (ks[0], ks[-1]) if ks[0] >= 0 and ks == list(range(ks[0], ks[-1] + 1)) else None
+
+    rep = {}
+    for t in exprs.atoms(sp.sin, sp.cos):
+        sp_ = span(t.args[0])
+        if sp_ is None or sp_[0] == 0:
+            continue
+        ck, sk = sp.cos(theta[sp_[1]]), sp.sin(theta[sp_[1]])
+        cj, sj = sp.cos(theta[sp_[0] - 1]), sp.sin(theta[sp_[0] - 1])
+        rep[t] = ck * cj + sk * sj if isinstance(t, sp.cos) else sk * cj - ck * sj
+    out = exprs.xreplace(rep)
+    return out if len(out.atoms(sp.sin, sp.cos)) < len(exprs.atoms(sp.sin, sp.cos)) else exprs
+
+
+def coriolis_vector(arm: "ArmModel") -> sp.Matrix:
+    """B(q, q') q', expanded and collected per trig term (fewer operations than the product)."""
+    h = (arm.B * sp.Matrix(arm.dq)).applyfunc(sp.expand)
+    trig = sorted(h.atoms(sp.sin, sp.cos), key=sp.default_sort_key)
+    return h.applyfunc(lambda e: sp.collect(e, trig, sp.factor))
+
+
 def planar_arm(n_links: int = 2, point_mass: bool = True) -> ArmModel:
     """The planar n-link revolute arm of SPEC §1 (joint axes along z, gravity along -y).
 

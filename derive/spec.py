@@ -12,10 +12,13 @@ import sympy as sp
 
 @dataclass(frozen=True)
 class Solve:
-    """The column ``A^-1 b`` (kept unexpanded: a linear solve, not a symbolic inverse)."""
+    """The column ``A^-1 b`` (kept unexpanded: a linear solve, not a symbolic inverse).
+
+    ``symmetric``: A is symmetric positive definite (a mass matrix), solved by LDL^T."""
 
     A: sp.Matrix
     b: sp.Matrix
+    symmetric: bool = False
 
     @property
     def shape(self):

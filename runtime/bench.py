@@ -292,36 +292,6 @@ def casadi_recursive(n: int, point_mass: bool) -> ca.Function:
                        ["q", "dq", "tau", "p_arm", "p_friction"], ["ddq"], {"cse": True})
 
 
-def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
-    """x = A^-1 b for a symmetric positive definite SX matrix, by a dense LDL^T factorisation."""
-    n = A.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for j in range(n):
-        D[j] = A[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
-        for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))) / D[j]
-    y = [None] * n
-    for i in range(n):
-        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
-    x = [None] * n
-    for i in reversed(range(n)):
-        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
-    return ca.vertcat(*x)
-
-
-def ftsmc_ldl(folder: Path, model: str, n: int, point_mass: bool) -> ca.Function:
-    """Experiment: the generated N, B, G, F (their .casadi files) with an LDL^T solve instead of
-    ``ca.solve`` (CasADi's generic solve: minors up to 3x3, QR above)."""
-    load = lambda k: ca.Function.load(str(Path(folder) / model / f"{model}_dynamics_{k}.casadi"))
-    N, B, G, F = load("mass"), load("coriolis"), load("gravity"), load("friction")
-    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
-    p, pf = ca.SX.sym("p_arm", n_arm_params(n, point_mass)), ca.SX.sym("p_friction", 2 * n + 1)
-    rhs = tau - ca.mtimes(B(q, dq, p), dq) - G(q, p) - F(dq, pf)
-    return ca.Function(f"bench_ldl_{model}", [q, dq, tau, p, pf], [ldl_solve(N(q, p), rhs)],
-                       ["q", "dq", "tau", "p_arm", "p_friction"], ["ddq"], {"cse": True})
-
-
 @functools.cache
 def _arm(n: int, point_mass: bool):
     """The derived planar arm (SymPy), once per process."""
@@ -329,60 +299,19 @@ def _arm(n: int, point_mass: bool):
     return planar_arm(n, point_mass=point_mass)
 
 
-def ftsmc_trig(n: int, point_mass: bool, solver: str = "ldl") -> ca.Function:
-    """Experiment (SymPy): the derived N, B, G with every cos/sin of a sum of joint angles rewritten
-    through the 2n sines and cosines of the absolute angles theta_k = q1 + ... + qk
-    (cos(theta_k - theta_j) = C_k C_j + S_k S_j, ...), then an LDL^T solve (``solver="ldl"``) or
-    CasADi's ``solve``. Same mathematics as the generated forward dynamics, 2n trig calls instead
-    of n(n+1)."""
-    import sympy as sp
+# Ablations of the generator's forward-dynamics form (ftsmc.derive.functions.forward_spec): each
+# undoes one of the choices the generated code makes; "ablation_plain" undoes all three.
+ABLATIONS = {"ablation_generic_solve": {"solver": "generic"},
+             "ablation_relative_trig": {"trig": "relative"},
+             "ablation_coriolis_product": {"coriolis": "product"},
+             "ablation_plain": {"solver": "generic", "trig": "relative", "coriolis": "product"}}
 
+
+def ablation(n: int, point_mass: bool, key: str) -> ca.Function:
+    """The forward dynamics with the choices of ``ABLATIONS[key]`` (SymPy, imported here)."""
     from ftsmc.derive.bridge import to_casadi
-    from ftsmc.derive.spec import FunctionSpec, Port
-
-    arm = _arm(n, point_mass)
-    C = tuple(sp.Symbol(f"C{k + 1}", real=True) for k in range(n))
-    S = tuple(sp.Symbol(f"S{k + 1}", real=True) for k in range(n))
-    index = {qk: k for k, qk in enumerate(arm.q)}
-
-    def angle(arg):
-        """arg = q_(j+1) + ... + q_k -> (k, j) with theta_0 = 0, or None."""
-        terms = sp.Add.make_args(arg)
-        if not all(t in index for t in terms):
-            return None
-        ks = sorted(index[t] for t in terms)
-        if ks != list(range(ks[0], ks[-1] + 1)):
-            return None
-        return ks[-1], ks[0] - 1
-
-    def cs(k, j):
-        ck, sk = C[k], S[k]
-        if j < 0:
-            return ck, sk
-        return ck * C[j] + sk * S[j], sk * C[j] - ck * S[j]
-
-    def rewrite(e):
-        rep = {}
-        for t in e.atoms(sp.sin, sp.cos):
-            kj = angle(t.args[0])
-            if kj is None:
-                raise ValueError(f"trig experiment: unexpected argument {t.args[0]}")
-            rep[t] = cs(*kj)[0 if isinstance(t, sp.cos) else 1]
-        return e.xreplace(rep)
-
-    tau = tuple(sp.Symbol(f"tau{i + 1}", real=True) for i in range(n))
-    rhs = sp.Matrix(tau) - arm.B * sp.Matrix(arm.dq) - arm.G - arm.F
-    spec = FunctionSpec("bench_trig_parts", "", (Port("q", arm.q), Port("dq", arm.dq), Port("tau", tau),
-                                                  Port("p_arm", arm.params), Port("p_friction", arm.friction_params),
-                                                  Port("C", C), Port("S", S)),
-                        (("N", arm.N.applyfunc(rewrite)), ("rhs", rhs.applyfunc(rewrite))))
-    parts = to_casadi(spec)
-    q, dq, tau_, p, pf = parts.sx_in()[:5]
-    theta = ca.cumsum(q)
-    N, r = parts(q, dq, tau_, p, pf, ca.cos(theta), ca.sin(theta))
-    ddq = ldl_solve(N, r) if solver == "ldl" else ca.solve(N, r)
-    return ca.Function(f"bench_trig_{solver}_{'pm' if point_mass else 'dm'}{n}", [q, dq, tau_, p, pf], [ddq],
-                       ["q", "dq", "tau", "p_arm", "p_friction"], ["ddq"], {"cse": True})
+    from ftsmc.derive.functions import forward_spec
+    return to_casadi(forward_spec(_arm(n, point_mass), name=f"bench_{key}_{n}", **ABLATIONS[key]))
 
 
 def two_link_nbg(q, dq, p):
@@ -654,9 +583,7 @@ def bench_forward(modes: _Modes, folders: dict, pin_choice: str, work: Path) -> 
             return fn, (lambda: python_sampler(fn, py_args, modes.py_sample_s))
 
         contenders = {"casadi_recursive": lambda: c_contender("casadi_recursive", casadi_recursive(n, pm)),
-                      "ftsmc_ldl": lambda: c_contender("ftsmc_ldl", ftsmc_ldl(folder, model, n, pm)),
-                      "ftsmc_trig": lambda: c_contender("ftsmc_trig", ftsmc_trig(n, pm, "solve")),
-                      "ftsmc_trig_ldl": lambda: c_contender("ftsmc_trig_ldl", ftsmc_trig(n, pm, "ldl")),
+                      **{k: (lambda k=k: c_contender(k, ablation(n, pm, k))) for k in ABLATIONS},
                       "pinocchio": pin_contender,
                       "lambdify": lambda: py_contender(lambdify_forward(n, pm)),
                       "numpy": lambda: py_contender(numpy_forward(n, pm))}
@@ -913,14 +840,15 @@ def _fmt(fig, unit: str = "", scale: float = 1.0, digits: int = 0) -> str:
     return f"{f(fig['median'])}{unit} ({f(fig['min'])}–{f(fig['max'])})"
 
 
-_FD_ROWS = (("ftsmc", "**ftsmc generated** (`derive-all`: Lagrangian N, B, G + `ca.solve`)"),
+_FD_ROWS = (("ftsmc", "**ftsmc generated** (`derive-all`: Lagrangian N, collected B q', G, absolute-angle trig, LDLᵀ)"),
             ("casadi_recursive", "(a) recursive baseline: ABA in CasADi SX, same codegen options"),
             ("pinocchio", "(b) Pinocchio `aba`"),
             ("lambdify", "(c) SymPy `lambdify(cse=True)` N, rhs + `numpy.linalg.solve` (Python)"),
             ("numpy", "(d) hand-written NumPy (Python; n = 2: closed form of SPEC §1, n = 6: centre-of-mass Jacobians)"),
-            ("ftsmc_ldl", "experiment: generated N, B, G, F + LDLᵀ solve"),
-            ("ftsmc_trig", "experiment: derived N, B, G, angle sums via 2n sin/cos, `ca.solve`"),
-            ("ftsmc_trig_ldl", "experiment: same, angle sums via 2n sin/cos + LDLᵀ solve"))
+            ("ablation_generic_solve", "ablation: generated form with CasADi's generic `solve` instead of LDLᵀ"),
+            ("ablation_relative_trig", "ablation: sin/cos of the angle sums q_(j+1) + … + q_k kept"),
+            ("ablation_coriolis_product", "ablation: B(q, q') q' as a matrix product"),
+            ("ablation_plain", "ablation: all three (the first generator: Lagrangian N, B, G + `ca.solve`)"))
 
 
 def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> str:
@@ -1046,22 +974,18 @@ def _fd_discussion(res: dict) -> list[str]:
                      f"({trig('n2', 'ftsmc')} sin/cos calls of 3 different angles against "
                      f"{trig('n2', 'casadi_recursive')} of 2, which gcc pairs into `sincos`).{tie}")
     if r6 is not None:
-        lines.append(f"- n = 6: {r6:.2f}× the ABA. The closed form evaluates {trig('n6', 'ftsmc')} sin/cos of "
-                     f"angle sums q_j + … + q_k (the recursion {trig('n6', 'casadi_recursive')}), the n² "
-                     "Christoffel terms of B q', and CasADi's generic `solve` (QR with square roots above 3×3; "
-                     "it is also the least accurate contender: the checks of 2e-11 at n = 6 are its "
-                     "rounding, the others agree with each other to about 1e-13).")
-    for key, label in (("ftsmc_ldl", "an LDLᵀ solve of the same N"),
-                       ("ftsmc_trig", "angle sums from 2n sin/cos, same solve"),
-                       ("ftsmc_trig_ldl", "angle sums from 2n sin/cos and an LDLᵀ solve")):
-        r = _ratio(fd["n6"].get(key), fd["n6"].get("casadi_recursive"))
+        lines.append(f"- n = 6: {r6:.2f}× the ABA, with {trig('n6', 'ftsmc')} sin/cos calls "
+                     f"(the recursion: {trig('n6', 'casadi_recursive')}).")
+    for key, label in (("ablation_generic_solve", "CasADi's generic solve (QR) instead of LDLᵀ"),
+                       ("ablation_relative_trig", "sin/cos of relative angle sums"),
+                       ("ablation_coriolis_product", "B q' as a matrix product"),
+                       ("ablation_plain", "all three, the plain Lagrangian form")):
+        r = _ratio(fd["n6"].get(key), fd["n6"].get("ftsmc"))
         if r is not None:
-            lines.append(f"- Experiment, n = 6, {label}: {r:.2f}× the ABA "
-                         f"({_ratio(fd['n6'].get(key), fd['n6'].get('ftsmc')):.2f}× the generated code).")
-    lines += ["- The experiments are what `derive-all` could emit (see `docs/benchmarks.md`): "
-              "`ftsmc_ldl` composes the generated mass, Coriolis, gravity and friction functions with an "
-              "LDLᵀ solve; `ftsmc_trig*` rewrite cos/sin(q_(j+1) + … + q_k) as products of the sines and "
-              "cosines of the absolute angles θ_k = q_1 + … + q_k before the SymPy → CasADi bridge.", ""]
+            lines.append(f"- Ablation, n = 6, {label}: {r:.2f}× the generated code "
+                         f"({trig('n6', key)} sin/cos calls).")
+    lines += ["- The ablations rebuild the forward dynamics with `ftsmc.derive.functions.forward_spec` "
+              "undoing one choice of the generator at a time; they are how the generated form was chosen.", ""]
     return lines
 
 

@@ -46,10 +46,10 @@ def test_numpy_jacobian_form_also_covers_the_point_mass_arm():
 
 
 @pytest.mark.parametrize("model,n,pm", ARMS)
-def test_generator_experiments_match_generated(model, n, pm):
-    from ftsmc.runtime.build import generated_dir
+def test_generator_ablations_match_generated(model, n, pm):
     ref = _generated(model)
-    for f in (bench.ftsmc_ldl(generated_dir(), model, n, pm), bench.ftsmc_trig(n, pm, "ldl")):
+    for key in bench.ABLATIONS:
+        f = bench.ablation(n, pm, key)
         assert bench._max_rel_err(ref, lambda *a: np.asarray(f(*a)).ravel(), _cases(n, pm, 10)) < 1e-10
 
 
