@@ -38,9 +38,11 @@ def main(argv=None) -> int:
     if getattr(args, "_not_yet", None):
         print(f"ftsmc: error: '{args._not_yet}' is not built yet", file=sys.stderr)
         return 2
+    from .build import BuildError
+    from .simulate import SimulationError
     try:
         return int(args.run(args) or 0)
-    except (CLIError, ValueError, OSError) as e:
+    except (CLIError, ValueError, OSError, BuildError, SimulationError) as e:
         print(f"ftsmc {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -58,20 +58,75 @@ def load(path: str | Path | None = None, overrides: list[str] = ()) -> dict:
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {key}: {part} is not a table")
         node[leaf] = _parse_value(value.strip())
-    _check_numbers(scen)
+    validate(scen)
     return scen
 
 
-def _check_numbers(node, where: str = "") -> None:
-    """Every number must be finite (a NaN gain would silently poison the run)."""
-    if isinstance(node, dict):
-        for k, v in node.items():
-            _check_numbers(v, f"{where}{k}." if isinstance(v, (dict, list)) else f"{where}{k}")
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            _check_numbers(v, f"{where.rstrip('.')}[{i}]")
-    elif isinstance(node, float) and not math.isfinite(node):
-        raise ScenarioError(f"{where.rstrip('.')} must be finite (got {node})")
+def _number(value, where: str, low: float | None = None, strict: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} must be a number (got {value!r})")
+    if not math.isfinite(value):
+        raise ScenarioError(f"{where} must be finite (got {value})")
+    if low is not None and (value <= low if strict else value < low):
+        raise ScenarioError(f"{where} must be {'>' if strict else '>='} {low:g} (got {value:g})")
+    return float(value)
+
+
+def _table(scen: dict, key: str) -> dict:
+    if not isinstance(scen.get(key), dict):
+        raise ScenarioError(f"[{key}] must be a table")
+    return scen[key]
+
+
+def _vector(value, where: str, n: int, low: float | None = None, strict: bool = True) -> list[float]:
+    if not isinstance(value, list) or len(value) != n:
+        raise ScenarioError(f"{where} must be a list of {n} numbers (got {value!r})")
+    return [_number(v, f"{where}[{i}]", low, strict) for i, v in enumerate(value)]
+
+
+def validate(scen: dict) -> None:
+    """Types, shapes and signs of every field, each error naming the field and the condition.
+    (Gain conditions such as 1 < b < 2 are checked per controller from the manifest.)"""
+    for key in ("h", "horizon", "settle_tol"):
+        _number(scen.get(key), key, 0.0)
+    if isinstance(scen.get("log_every"), bool) or not isinstance(scen.get("log_every"), int) or scen["log_every"] < 1:
+        raise ScenarioError(f"log_every must be an integer >= 1 (got {scen.get('log_every')!r})")
+    nominal, plant = _table(scen, "nominal"), _table(scen, "plant")
+    if not isinstance(nominal.get("m"), list) or not nominal["m"]:
+        raise ScenarioError("nominal.m must be a non-empty list of masses")
+    n = len(nominal["m"])
+    for name, section in (("nominal", nominal), ("plant", plant)):
+        for key, value in section.items():
+            if isinstance(value, list):
+                strict = key not in ("Fc", "Fv")                 # friction may be zero
+                _vector(value, f"{name}.{key}", n, 0.0, strict)
+            else:
+                _number(value, f"{name}.{key}", 0.0)
+    for key, value in _table(scen, "gains").items():
+        _number(value, f"gains.{key}")
+    for cid, table in scen.get("controllers", {}).items():
+        if not isinstance(table, dict):
+            raise ScenarioError(f"[controllers.{cid}] must be a table")
+        for key, value in table.items():
+            _number(value, f"controllers.{cid}.{key}")
+    for key in ("reference", "disturbance"):
+        section = _table(scen, key)
+        _vector(section.get("offset"), f"{key}.offset", n)
+        for part in ("freq", "sin", "cos"):
+            rows = section.get(part)
+            if not isinstance(rows, list) or len(rows) != n or not all(isinstance(r, list) for r in rows):
+                raise ScenarioError(f"{key}.{part} must be a list of {n} lists (one per joint)")
+            width = len(rows[0])
+            for i, r in enumerate(rows):
+                _vector(r, f"{key}.{part}[{i}]", width)
+    cases = scen.get("cases")
+    if not isinstance(cases, list) or not cases:
+        raise ScenarioError("cases must be a non-empty list of [[cases]] tables")
+    for k, case in enumerate(cases, 1):
+        if not isinstance(case, dict):
+            raise ScenarioError(f"cases[{k}] must be a table with q0 and dq0")
+        _vector(case.get("q0"), f"cases[{k}].q0", n)
+        _vector(case.get("dq0"), f"cases[{k}].dq0", n)
 
 
 def _arm_values(section: dict, where: str) -> dict[str, float]:

@@ -115,6 +115,7 @@ def check_conditions(entry: dict, values: dict) -> None:
 
 def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     """Resolve a scenario into the arrays of one run, validating what the C code would not."""
+    scenario_mod.validate(scen)
     if controller not in CONTROLLER_IDS:
         raise scenario_mod.ScenarioError(f"controller must be one of {', '.join(CONTROLLER_IDS)} (got {controller!r})")
     model = scen["model"]
@@ -131,23 +132,12 @@ def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     check_conditions(step, values)
     arm_names = fwd["inputs"][3]["entries"]
     plant = scenario_mod.plant_values(scen)
-    for name in arm_names:
-        for where, vals in (("nominal", values), ("plant", plant)):
-            if name in vals and vals[name] <= 0:
-                raise scenario_mod.ScenarioError(f"{where} {name} must be > 0 (got {vals[name]:g})")
-    h, horizon = float(scen["h"]), float(scen["horizon"])
-    log_every = scen.get("log_every", 1)
-    if not h > 0:
-        raise scenario_mod.ScenarioError(f"h must be > 0 (got {h})")
-    if not horizon > 0:
-        raise scenario_mod.ScenarioError(f"horizon must be > 0 (got {horizon})")
-    if not isinstance(log_every, int) or log_every < 1:
-        raise scenario_mod.ScenarioError(f"log_every must be an integer >= 1 (got {log_every!r})")
+    h, horizon = float(scen["h"]), float(scen["horizon"])       # types and signs: scenario.validate
     c = cases[case - 1]
     q0, dq0 = np.asarray(c["q0"], float), np.asarray(c["dq0"], float)
-    if q0.shape != (nq,) or dq0.shape != (nq,):
-        raise scenario_mod.ScenarioError(f"case {case}: q0 and dq0 need {nq} values each")
-    return Problem(model, controller, nq, int(round(horizon / h)), log_every, h, p_ctrl,
+    if q0.shape != (nq,):
+        raise scenario_mod.ScenarioError(f"model {model} has {nq} joints; the scenario has {q0.size}")
+    return Problem(model, controller, nq, int(round(horizon / h)), scen["log_every"], h, p_ctrl,
                    _ordered(values, arm_names, "nominal"), _ordered(plant, arm_names, "plant"),
                    _ordered(plant, fwd["inputs"][4]["entries"], "plant friction"), q0, dq0,
                    _sines(scen["reference"], nq, "reference"), _sines(scen["disturbance"], nq, "disturbance"))

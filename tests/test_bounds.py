@@ -287,7 +287,13 @@ def test_design_total_is_the_sum_and_observer_is_optional():
 
 def test_scenario_file_is_merged_over_the_default(tmp_path):
     f = tmp_path / "s.toml"
-    f.write_text("[gains]\nkap1 = 16.0\n[nominal]\nm = [1.0, 1.0, 1.0]\n")
+    three = "[1.0, 1.0, 1.0]"
+    rows = "[[1.0], [1.0], [1.0]]"
+    f.write_text(f"cases = [{{q0 = {three}, dq0 = {three}}}]\n[gains]\nkap1 = 16.0\n"
+                 f"[nominal]\nm = {three}\nl = {three}\n"
+                 f"[plant]\nm = {three}\nl = {three}\nFc = {three}\nFv = {three}\n"
+                 + "".join(f"[{k}]\noffset = {three}\nfreq = {rows}\nsin = {rows}\ncos = {rows}\n"
+                           for k in ("reference", "disturbance")))
     gains, n = bounds.scenario_gains(bounds.load_scenario(f))
     assert n == 3 and gains["kap1"] == 16.0 and gains["kap2"] == 4.0 and gains["lam2"] == 0.25
 

@@ -67,7 +67,7 @@ def _scenario(tmp_path, text):
     (["--arm", "2:xx"], "--arm must look like"),
     (["--scenario", "{b}"], "b violates 1 < b < 2"),
     (["--scenario", "{ab}"], "a - b"),
-    (["--scenario", "{mass}"], "m1 violates m1 > 0"),
+    (["--scenario", "{mass}"], "nominal.m[0] must be > 0"),
     (["--scenario", "{nu}"], "nu1 violates 0 < nu1 < 1"),
     (["--scenario", "{missing}"], "does not exist"),
 ])

@@ -177,7 +177,11 @@ def _ftsmc(*args):
     (["simulate", "--case", "9"], "--case must be an integer in 1..5"),
     (["simulate", "--set", "gains.b=2.5"], "b = 2.5 violates 1 < b < 2"),
     (["simulate", "--set", "h=-1"], "h must be > 0"),
-    (["simulate", "--set", "nominal.m=[-1.0, 1.0]"], "m1 must be > 0"),
+    (["simulate", "--set", "nominal.m=[-1.0, 1.0]"], "nominal.m[0] must be > 0"),
+    (["simulate", "--set", "gains.kap1=abc"], "gains.kap1 must be a number"),
+    (["simulate", "--set", "log_every=0"], "log_every must be an integer >= 1"),
+    (["simulate", "--set", "cases=3"], "cases must be a non-empty list"),
+    (["simulate", "--set", "gains.kap1=1e6"], "torque or state not finite"),
     (["compare", "--set", "gains.nu1=nan"], "must be finite"),
     (["simulate", "--scenario", "/nonexistent.toml"], "does not exist"),
 ])
