@@ -157,7 +157,7 @@ def run_compare(args) -> int:
         w.writerows([[r[0]] + ["" if v is None else f"{v:.6g}" for v in r[1:]] for r in rows])
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
-    st = ["", f"Settling time (s, max over joints) per case:", "",
+    st = ["", "Settling time (s, max over joints) per case:", "",
           "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " |",
           "|---|" + "---|" * len(table["proposed"])]
     for cid, per_case in table.items():

@@ -1,6 +1,5 @@
 """Generated C: compiles warning-free, agrees with CasADi and with SymPy lambdify, float is float."""
 import re
-import shutil
 import subprocess
 
 import casadi as ca

@@ -4,8 +4,7 @@ import pytest
 import sympy as sp
 
 from ftsmc.derive import surfaces
-from ftsmc.derive.controllers import CONTROLLER_IDS, controller, step_spec
-from ftsmc.derive.dynamics import planar_arm
+from ftsmc.derive.controllers import CONTROLLER_IDS
 from ftsmc.derive.symbolic import SingularError, nonsingular, sig
 from ftsmc.runtime import scenario
 from ftsmc.runtime.build import CFunction, manifest
