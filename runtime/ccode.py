@@ -21,6 +21,38 @@ _RELEASE = re.compile(r"void \w+_release\(int mem\) \{\n")
 _UNUSED = "  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n"
 
 
+def specialize_powers(f: ca.Function) -> ca.Function:
+    """``f`` with every power by a constant k or k + 1/2 (k >= 0) as products and one sqrt.
+
+    After ``--bake`` folds the gains in, sig^b(x) = sign(x) pow(|x|, 1.5) becomes |x| sqrt(|x|):
+    a pow call costs a few hundred instructions on a Cortex-M4F, sqrt is one FPU instruction.
+    The rewrite replays f's SX algorithm; every other operation is kept as it is."""
+    ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
+    w, const = {}, {}
+    for k in range(f.n_instructions()):
+        op, i, o = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_OUTPUT:
+            outs[o[0]].nz[o[1]] = w[i[0]]
+            continue
+        c = const.get(i[1]) if len(i) > 1 else None
+        const.pop(o[0], None)                        # work slots are reused
+        if op == ca.OP_INPUT:
+            w[o[0]] = ins[i[0]].nz[i[1]]
+        elif op == ca.OP_CONST:
+            w[o[0]] = ca.SX(f.instruction_constant(k))
+            const[o[0]] = f.instruction_constant(k)
+        elif op in (ca.OP_POW, ca.OP_CONSTPOW) and c is not None and c > 0 and (2 * c) % 1 == 0:
+            x, whole = w[i[0]], int(c)
+            r = ca.constpow(x, whole) if whole > 1 else (x if whole == 1 else None)
+            w[o[0]] = r if c == whole else (ca.sqrt(x) if r is None else r * ca.sqrt(x))
+        elif len(i) == 1:
+            w[o[0]] = ca.SX.unary(op, w[i[0]])
+        else:
+            w[o[0]] = ca.SX.binary(op, w[i[0]], w[i[1]])
+    return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out(), {"cse": True})
+
+
 def single_precision(text: str) -> str:
     """CasADi's casadi_real=float output still calls double math and writes double literals
     (STYLE.md trap: ~20x the instructions on a Cortex-M4F); rename the calls to their float

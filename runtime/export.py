@@ -17,7 +17,7 @@ import casadi as ca
 
 from . import scenario
 from .build import generated_dir, manifest
-from .ccode import FLOAT_SUFFIX, generate, work_sizes
+from .ccode import FLOAT_SUFFIX, generate, specialize_powers, work_sizes
 from .simulate import check_conditions
 
 MODEL = "arm2pm"
@@ -76,7 +76,7 @@ def bake(entry: dict, p: list[float], precision: str) -> tuple[str, str, str]:
         args.append(s)
         names.append(f.name_in(i))
     symbol = f.name() + BAKED_SUFFIX + (FLOAT_SUFFIX if precision == "float" else "")
-    g = ca.Function(symbol, ins, f.call(args), names, f.name_out(), {"cse": True})
+    g = specialize_powers(ca.Function(symbol, ins, f.call(args), names, f.name_out(), {"cse": True}))
     c, h = codegen(g, precision)
     return symbol, c, h
 
