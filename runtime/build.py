@@ -44,6 +44,13 @@ def function_entry(name: str) -> dict:
     return funcs[name]
 
 
+@cache
+def load_function(name: str):
+    """The serialized CasADi Function beside a generated function's C (once per process)."""
+    import casadi as ca
+    return ca.Function.load(str(generated_dir() / function_entry(name)["files"]["casadi"]["path"]))
+
+
 def compiler() -> str:
     cc = os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:

@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 
 from . import scenario
-from .build import generated_dir, manifest
+from .build import generated_dir, load_function, manifest
 from .ccode import FLOAT_SUFFIX, generate, specialize_powers, work_sizes
 from .simulate import check_conditions
 
@@ -55,17 +55,12 @@ def param_vector(entry: dict, values: dict[str, float]) -> list[float]:
     return [float(values[n]) for n in names]
 
 
-def load_function(entry: dict) -> ca.Function:
-    """The serialized CasADi Function beside the generated C."""
-    return ca.Function.load(str(generated_dir() / entry["files"]["casadi"]["path"]))
-
-
 def bake(entry: dict, p: list[float], precision: str) -> tuple[str, str, str]:
     """Regenerate ``entry``'s function with input ``p`` replaced by constants (SX folds them).
 
     Returns (symbol, C source, header). The baked function has the same inputs minus ``p``.
     """
-    f = load_function(entry)
+    f = load_function(entry["files"]["double"]["symbol"])
     ins, args, names = [], [], []
     for i in range(f.n_in()):
         if f.name_in(i) == "p":

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import export, scenario
+from . import build, export, scenario
 
 CLOCK_MHZ = 168.0          # STM32F4-class Cortex-M4F
 BENCH_SAMPLES = 50         # steps traced per configuration
@@ -56,7 +56,7 @@ def record_trajectory(n: int = 400, controller: str = "proposed", case: int = 1,
 
     from . import simulate
     prob = replace(simulate.problem(scenario.load(scenario_path), controller, case), n_steps=n)
-    f = export.load_function(export.manifest()["functions"][f"{prob.model}_{controller}_step"])
+    f = build.load_function(f"{prob.model}_{controller}_step")
     keys = ("q", "dq", "qd", "dqd", "ddqd", "tau", "s", "d_hat")
     out = {k: [] for k in keys}
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import scenario as scenario_mod
-from .build import BuildError, build_shared, function_entry, generated_dir, manifest
+from .build import BuildError, build_shared, function_entry, generated_dir, load_function, manifest
 
 CONTROLLER_IDS = ("proposed", "ftdo", "sto", "ndo", "nftsmc", "ftntsmc", "ntsmc")
 
@@ -172,8 +172,7 @@ def _loop_lib(model: str, controller: str) -> ctypes.CDLL:
 
 def initial_state(prob: Problem) -> np.ndarray:
     """x0 from the generated init function (z1 = q'(0), z2 = 0, k3 = k3, u_eq = 0, ...)."""
-    import casadi as ca
-    f = ca.Function.load(str(generated_dir() / function_entry(f"{prob.model}_{prob.controller}_init")["files"]["casadi"]["path"]))
+    f = load_function(f"{prob.model}_{prob.controller}_init")
     return np.asarray(f(prob.q0, prob.dq0, prob.p_ctrl).full(), float).ravel()
 
 
@@ -202,14 +201,11 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
     """The same discrete scheme in Python; ``step``/``forward`` default to the CasADi Functions.
 
     Any callables with the generated signatures work (used by the benchmarks with ctypes calls)."""
-    import casadi as ca
-    gen = generated_dir()
-    load = lambda name: ca.Function.load(str(gen / function_entry(name)["files"]["casadi"]["path"]))
     if step is None:
-        f = load(f"{prob.model}_{prob.controller}_step")
+        f = load_function(f"{prob.model}_{prob.controller}_step")
         step = lambda *a: [np.asarray(v.full(), float).ravel() for v in f(*a)]
     if forward is None:
-        g = load(f"{prob.model}_dynamics_forward")
+        g = load_function(f"{prob.model}_dynamics_forward")
         forward = lambda *a: np.asarray(g(*a).full(), float).ravel()
     nq, h = prob.nq, prob.h
     k3i = _k3_index(prob.model, prob.controller)
@@ -233,7 +229,7 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
         k1q, k1v = dq, accel(t, q, dq)
         k2q, k2v = dq + h / 2 * k1v, accel(t + h / 2, q + h / 2 * k1q, dq + h / 2 * k1v)
         k3q, k3v = dq + h / 2 * k2v, accel(t + h / 2, q + h / 2 * k2q, dq + h / 2 * k2v)
-        k4q, k4v = dq + h * k3v, accel(t + h, q + h * k3q, dq + h * k3v)
+        k4q, k4v = dq + h * k3v, accel((k + 1) * h, q + h * k3q, dq + h * k3v)   # t_(i+1), as the C loop
         q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
         dq = dq + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
     return np.array(rows)

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from ftsmc.runtime import cli, export
+from ftsmc.runtime import build, cli, export
 from ftsmc.runtime import firmware_bench as fb
 
 N_SAMPLES = 400     # 0.08 s of case 1: the transient, where the observer and surface work hardest
@@ -195,8 +195,8 @@ def test_firmware_float_matches_host_double(baked, traj, host_out, arm_build):
     equal to e_in: the float arithmetic itself adds almost nothing).
     """
     _need(arm=True)
-    step = export.load_function(export.manifest()["functions"]["arm2pm_proposed_step"])
-    init = export.load_function(export.manifest()["functions"]["arm2pm_proposed_init"])
+    step = build.load_function("arm2pm_proposed_step")
+    init = build.load_function("arm2pm_proposed_init")
     f32 = lambda v: np.asarray(v, np.float32).astype(float)   # noqa: E731
     p = f32(traj["p"])
     x = np.asarray(init(f32(traj["q0"]), f32(traj["dq0"]), p).full()).ravel()

@@ -30,7 +30,10 @@ static void sines(int K, const double *spec, double t, double *x, double *dx, do
         if (dx) dx[i] = 0.0;
         if (ddx) ddx[i] = 0.0;
         for (j = 0; j < K; ++j) {
-            double w = frq[i * K + j], sn = sin(w * t), cs = cos(w * t), ai = a[i * K + j], bi = b[i * K + j];
+            double w = frq[i * K + j], ai = a[i * K + j], bi = b[i * K + j], sn, cs;
+            if (ai == 0.0 && bi == 0.0) continue;          /* padding of shorter sums */
+            sn = sin(w * t);
+            cs = cos(w * t);
             x[i] += ai * sn + bi * cs;
             if (dx) dx[i] += w * (ai * cs - bi * sn);
             if (ddx) ddx[i] -= w * w * (ai * sn + bi * cs);
@@ -50,10 +53,11 @@ static int forward(const double *q, const double *dq, const double *tau, const d
     return FD(arg, res, iw, w, 0);
 }
 
-/* One RK4 step of the true plant from t with tau held; tau_d evaluated at the stage times. */
-static int plant_rk4(double t, double h, double *q, double *dq, const double *tau, const double *pa,
-                     const double *pf, int Kd, const double *dist) {
-    double kq[4][NQ], kv[4][NQ], qs[NQ], vs[NQ], tt[NQ], td[NQ];
+/* One RK4 step of the true plant over h with tau held; td[s] = tau_d at the stage times
+ * t, t + h/2, t + h/2, t + h (evaluated once per distinct time by the caller). */
+static int plant_rk4(double h, double *q, double *dq, const double *tau, const double *pa,
+                     const double *pf, const double *const td[4]) {
+    double kq[4][NQ], kv[4][NQ], qs[NQ], vs[NQ], tt[NQ];
     static const double c[4] = {0.0, 0.5, 0.5, 1.0};
     int s, i;
     for (s = 0; s < 4; ++s) {
@@ -61,8 +65,7 @@ static int plant_rk4(double t, double h, double *q, double *dq, const double *ta
             qs[i] = q[i] + (s ? c[s] * h * kq[s - 1][i] : 0.0);
             vs[i] = dq[i] + (s ? c[s] * h * kv[s - 1][i] : 0.0);
         }
-        sines(Kd, dist, t + c[s] * h, td, 0, 0);
-        for (i = 0; i < NQ; ++i) tt[i] = tau[i] + td[i];
+        for (i = 0; i < NQ; ++i) tt[i] = tau[i] + td[s][i];
         if (forward(qs, vs, tt, pa, pf, kv[s])) return 1;
         for (i = 0; i < NQ; ++i) kq[s][i] = vs[i];
     }
@@ -85,7 +88,8 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
                       const double *p_plant, const double *p_fric, const double *x0, const double *q0,
                       const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log) {
     double q[NQ], dq[NQ], qd[NQ], dqd[NQ], ddqd[NQ], x[NX > 0 ? NX : 1], xn[NX > 0 ? NX : 1];
-    double tau[NQ], s[NQ], dhat[NQ], td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    double tau[NQ], s[NQ], dhat[NQ], td[NQ], td_half[NQ], td_next[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    const double *stages[4];
     const double *arg[STEP_ARG];
     double *res[STEP_RES];
     int iw[STEP_IW];
@@ -96,6 +100,8 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
     memcpy(q, q0, sizeof q);
     memcpy(dq, dq0, sizeof dq);
     if (NX > 0) memcpy(x, x0, sizeof(double) * NX);
+    stages[0] = td; stages[1] = stages[2] = td_half; stages[3] = td_next;
+    sines(Kd, dist, 0.0, td, 0, 0);
     for (k = 0; k < n_steps; ++k) {
         double t = k * h;
         sines(Kr, ref, t, qd, dqd, ddqd);
@@ -108,7 +114,6 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
             if (!isfinite(xn[i])) return 1 + k;
         if (k % log_every == 0) {
             double *r = log + (long)row * NCOLS;
-            sines(Kd, dist, t, td, 0, 0);
             for (i = 0; i < NQ; ++i) tt[i] = tau[i] + td[i];
             if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, tau, p_nom, zero_f, a_nom))
                 return 1 + k;
@@ -128,7 +133,10 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
             ++row;
         }
         if (NX > 0) memcpy(x, xn, sizeof(double) * NX);
-        if (plant_rk4(t, h, q, dq, tau, p_plant, p_fric, Kd, dist)) return 1 + k;
+        sines(Kd, dist, t + 0.5 * h, td_half, 0, 0);
+        sines(Kd, dist, (k + 1) * h, td_next, 0, 0);
+        if (plant_rk4(h, q, dq, tau, p_plant, p_fric, stages)) return 1 + k;
+        memcpy(td, td_next, sizeof td);
     }
     return 0;
 }
