@@ -134,12 +134,15 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
         for k, s in enumerate(port.symbols):
             table[s] = v[k]
     tr = _Translator(table)
-    outs = []
-    for _, out in spec.outputs:
-        if isinstance(out, Solve):
-            A, b = _matrix(tr, out.A), _matrix(tr, out.b)
-            outs.append(ldl_solve(A, b) if out.symmetric else ca.solve(A, b))
-        else:
-            outs.append(ca.densify(_matrix(tr, out)))
+
+    def solve(out: Solve) -> ca.SX:
+        A, b = _matrix(tr, out.A), _matrix(tr, out.b)
+        return ldl_solve(A, b) if out.symmetric else ca.solve(A, b)
+
+    for syms, out in spec.solves:
+        v = solve(out)
+        for k, s in enumerate(syms):
+            tr.memo[s] = v[k]
+    outs = [solve(out) if isinstance(out, Solve) else ca.densify(_matrix(tr, out)) for _, out in spec.outputs]
     return ca.Function(spec.name, sx_inputs, outs,
                        [p.name for p in spec.inputs], [name for name, _ in spec.outputs], {"cse": True})

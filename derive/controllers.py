@@ -9,7 +9,7 @@ import sympy as sp
 from . import observers, reaching, surfaces
 from .conditions import Condition
 from .dynamics import ArmModel
-from .spec import FunctionSpec, Port
+from .spec import FunctionSpec, Port, Solve
 
 
 @dataclass(frozen=True)
@@ -72,9 +72,11 @@ def param_symbols(ctrl: Controller, arm: ArmModel) -> tuple[sp.Symbol, ...]:
 def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSpec]:
     """The discrete step and the initial state of ``ctrl`` on the nominal ``arm``.
 
-    step(q, dq, qd, dqd, ddqd, x, p) -> (tau, x_next, s, D_hat):
-    tau = N0 u + B0 q' + G0, u = qd'' - D_hat + u_eq + u_r, then one explicit Euler step
-    of the observer with f0(q, q', tau) (= u, see below), then the observer's lower bounds.
+    step(q, dq, qd, dqd, ddqd, x, p, tau_max) -> (tau, x_next, s, D_hat, tau_cmd):
+    tau_cmd = N0 u + B0 q' + G0, u = qd'' - D_hat + u_eq + u_r; the applied torque
+    tau = min(max(tau_cmd, -tau_max), tau_max) (SPEC §9; tau_max = +inf: no limit, IEEE-exact);
+    then one explicit Euler step of the observer with f0 = N0^-1 (tau - B0 q' - G0), then the
+    observer's lower bounds.
     """
     n = arm.n
     q, dq = arm.q, arm.dq
@@ -92,11 +94,17 @@ def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSp
         u_i = ddqd[i] - d_i + surf.u_eq.subs(e) + law.u_r.subs(reaching.S, s_i)
         s.append(s_i), D_hat.append(d_i), u.append(u_i)
     u = sp.Matrix(u)
-    tau = arm.N * u + arm.B * sp.Matrix(dq) + arm.G
+    bias = arm.B * sp.Matrix(dq) + arm.G
+    tau_cmd = arm.N * u + bias
+    tau_max = _joint_vec("tau_max", n)
+    tau = sp.Matrix([sp.Min(sp.Max(tau_cmd[i], -tau_max[i], evaluate=False), tau_max[i], evaluate=False)
+                     for i in range(n)])
 
-    # f0(q, q', tau) = N0^-1 (tau - B0 q' - G0); with tau from the law the bracket is N0 u exactly,
-    # so f0 = u (the identity is re-checked symbolically in the tests).
-    f0 = u
+    # f0(q, q', tau) = N0^-1 (tau - B0 q' - G0) of the APPLIED torque (SPEC §9), one LDL^T solve.
+    # Unsaturated it equals u up to rounding (a test); it is computed from tau rather than as
+    # u + N0^-1 (tau - tau_cmd) so that it stays bounded by the limits however large the command
+    # (one absurd reference or sensor sample cannot corrupt the observer state).
+    f0 = sp.Matrix(_joint_vec("f0_", n))
     nxt = []
     for k, xs in enumerate(obs.state):
         for i in range(n):
@@ -110,10 +118,13 @@ def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSp
     joint_inputs = (Port("q", q), Port("dq", dq), Port("qd", qd), Port("dqd", dqd), Port("ddqd", ddqd))
     step = FunctionSpec(
         f"{arm.name}_{ctrl.id}_step",
-        f"One sample of controller {ctrl.id} on {arm.name} (SPEC §5): tau, next state, s, D_hat.",
-        joint_inputs + (Port("x", x), Port("p", p)),
-        (("tau", tau), ("x_next", sp.Matrix(nxt) if nxt else sp.zeros(0, 1)), ("s", sp.Matrix(s)), ("D_hat", sp.Matrix(D_hat))),
-        {"x_next": [v.name for v in x]})
+        f"One sample of controller {ctrl.id} on {arm.name} (SPEC §5, §9): applied tau, next state, s, D_hat, "
+        "commanded tau.",
+        joint_inputs + (Port("x", x), Port("p", p), Port("tau_max", tau_max)),
+        (("tau", tau), ("x_next", sp.Matrix(nxt) if nxt else sp.zeros(0, 1)), ("s", sp.Matrix(s)),
+         ("D_hat", sp.Matrix(D_hat)), ("tau_cmd", tau_cmd)),
+        {"x_next": [v.name for v in x]},
+        ((tuple(f0), Solve(arm.N, tau - bias, symmetric=True)),) if nxt else ())
     x0 = [obs.init[k].subs(observers.DQ, dq[i]) for k in range(nx) for i in range(n)]
     init = FunctionSpec(
         f"{arm.name}_{ctrl.id}_init",

@@ -46,12 +46,15 @@ class FunctionSpec:
     inputs: tuple[Port, ...]
     outputs: tuple[tuple[str, object], ...]
     output_entries: dict | None = None      # output name -> entry names, where meaningful
+    # auxiliary columns: (symbols, Solve) pairs, in order; each binds its symbols to the solve's
+    # entries, usable by later solves and by the outputs (one linear solve, never an inverse)
+    solves: tuple[tuple[tuple[sp.Symbol, ...], Solve], ...] = ()
 
     def free_symbols_ok(self) -> None:
         """Every symbol the outputs use must be an input (a check on the derivation)."""
-        known = {s for p in self.inputs for s in p.symbols}
+        known = {s for p in self.inputs for s in p.symbols} | {s for syms, _ in self.solves for s in syms}
         used = set()
-        for _, out in self.outputs:
+        for out in [o for _, o in self.solves] + [o for _, o in self.outputs]:
             mats = (out.A, out.b) if isinstance(out, Solve) else (out,)
             for m in mats:
                 used |= m.free_symbols

@@ -611,7 +611,7 @@ def bench_steps(modes: _Modes, scen: dict) -> dict:
         prob = simulate.problem(scen, cid, 1)
         x0 = simulate.initial_state(prob)
         qd, dqd, ddqd = simulate._sines_eval(*prob.ref, prob.nq, 0.0)
-        inputs = [prob.q0, prob.dq0, qd, dqd, ddqd, x0, prob.p_ctrl]
+        inputs = [prob.q0, prob.dq0, qd, dqd, ddqd, x0, prob.p_ctrl, prob.tau_max]
         entry = function_entry(f"{CTRL_MODEL}_{cid}_step")
         sizes = [o["shape"][0] * o["shape"][1] for o in entry["outputs"]]
         for precision in ("double", "float"):

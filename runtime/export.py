@@ -8,6 +8,7 @@ for the QEMU mps2-an386 Cortex-M4F and a Makefile. NumPy/CasADi only, no SymPy.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 import shutil
 from importlib import resources
@@ -134,6 +135,8 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
             raise ValueError(f"--scenario: nominal {name} must be > 0 (got {values[name]:g})")
     if not values["h"] > 0:
         raise ValueError(f"--scenario: h must be > 0 (got {values['h']:g})")
+    nq = port(step_e, "q")["shape"][0]
+    tau_max = scenario.tau_max(scen, nq)
 
     for sub in ("include", "src", "example", "board"):
         (out / sub).mkdir(parents=True, exist_ok=True)
@@ -158,7 +161,6 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         symbols[kind] = sym
         sizes[kind] = work_sizes(h, sym)
 
-    nq = port(step_e, "q")["shape"][0]
     x_names = port(step_e, "x")["entries"]
     p_names = port(step_e, "p")["entries"]
     real = "float" if precision == "float" else "double"
@@ -176,6 +178,8 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         "SZ_ARG": sz["ARG"], "SZ_RES": sz["RES"], "SZ_IW": sz["IW"], "SZ_W": sz["W"],
         "STEP": symbols["step"], "INIT": symbols["init"],
         "PARAM_ARG": "" if bake_params else "\n    c->arg[6] = c->params;",
+        "TAU_MAX_ARG": 6 if bake_params else 7,
+        "TAU_MAX": ", ".join("INFINITY" if math.isinf(v) else _c_real(v, precision) for v in tau_max),
         "INIT_PARAM_ARG": "" if bake_params else "\n    c->arg[2] = c->params;",
         "CASADI": man.get("versions", {}).get("casadi", "?"),
         "PARAMS_TABLE": "\n".join(f"| {i} | `{n}` | {v!r} |" for i, (n, v) in enumerate(zip(p_names, p))),

@@ -119,6 +119,11 @@ def validate(scen: dict) -> None:
             width = len(rows[0])
             for i, r in enumerate(rows):
                 _vector(r, f"{key}.{part}[{i}]", width)
+    limits = scen.get("limits", {})
+    if not isinstance(limits, dict):
+        raise ScenarioError("[limits] must be a table")
+    if "tau_max" in limits:
+        tau_max(scen, n)
     cases = scen.get("cases")
     if not isinstance(cases, list) or not cases:
         raise ScenarioError("cases must be a non-empty list of [[cases]] tables")
@@ -161,3 +166,22 @@ def controller_values(scen: dict, cid: str) -> dict[str, float]:
 def plant_values(scen: dict) -> dict[str, float]:
     """Name -> value of the true plant: arm and friction parameters."""
     return _arm_values(scen["plant"], "plant")
+
+
+def tau_max(scen: dict, n: int) -> list[float]:
+    """Actuator limits ``limits.tau_max`` (SPEC §9), one per joint, each > 0; ``inf`` (TOML) or an
+    absent key means no limit on that joint (IEEE: min(max(tau, -inf), inf) = tau exactly)."""
+    value = scen.get("limits", {}).get("tau_max")
+    if value is None:
+        return [math.inf] * n
+    if not isinstance(value, list) or len(value) != n:
+        raise ScenarioError(f"limits.tau_max must be a list of {n} numbers (got {value!r})")
+    out = []
+    for i, v in enumerate(value):
+        where = f"limits.tau_max[{i}]"
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ScenarioError(f"{where} must be a number (got {v!r})")
+        if math.isnan(v) or not v > 0:
+            raise ScenarioError(f"{where} must be > 0 (inf: no limit; got {v})")
+        out.append(float(v))
+    return out

@@ -64,6 +64,7 @@ class Problem:
     dq0: np.ndarray
     ref: tuple[int, np.ndarray]
     dist: tuple[int, np.ndarray]
+    tau_max: np.ndarray        # actuator limits (SPEC §9), +inf where a joint has none
 
 
 def _ordered(values: dict, names: list[str], where: str) -> np.ndarray:
@@ -128,7 +129,7 @@ def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     step = function_entry(f"{model}_{controller}_step")
     fwd = function_entry(f"{model}_dynamics_forward")
     values = scenario_mod.controller_values(scen, controller)
-    p_ctrl = _ordered(values, step["inputs"][-1]["entries"], f"controller {controller}")
+    p_ctrl = _ordered(values, _port(step, "p")["entries"], f"controller {controller}")
     check_conditions(step, values)
     arm_names = fwd["inputs"][3]["entries"]
     plant = scenario_mod.plant_values(scen)
@@ -140,11 +141,16 @@ def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     return Problem(model, controller, nq, int(round(horizon / h)), scen["log_every"], h, p_ctrl,
                    _ordered(values, arm_names, "nominal"), _ordered(plant, arm_names, "plant"),
                    _ordered(plant, fwd["inputs"][4]["entries"], "plant friction"), q0, dq0,
-                   _sines(scen["reference"], nq, "reference"), _sines(scen["disturbance"], nq, "disturbance"))
+                   _sines(scen["reference"], nq, "reference"), _sines(scen["disturbance"], nq, "disturbance"),
+                   np.asarray(scenario_mod.tau_max(scen, nq), float))
+
+
+def _port(entry: dict, name: str) -> dict:
+    return next(p for p in entry["inputs"] if p["name"] == name)
 
 
 def _k3_index(model: str, controller: str) -> int:
-    names = function_entry(f"{model}_{controller}_step")["inputs"][5].get("entries", [])
+    names = _port(function_entry(f"{model}_{controller}_step"), "x").get("entries", [])
     return names.index("k3_1") if "k3_1" in names else -1
 
 
@@ -153,8 +159,8 @@ def _loop_lib(model: str, controller: str) -> ctypes.CDLL:
     step, fwd = f"{model}_{controller}_step", f"{model}_dynamics_forward"
     e_step = function_entry(step)
     nq = manifest()["models"][model]["n"]
-    nx = e_step["inputs"][5]["shape"][0]
-    defs = {"NQ": nq, "NX": nx, "NP": e_step["inputs"][6]["shape"][0],
+    nx = _port(e_step, "x")["shape"][0]
+    defs = {"NQ": nq, "NX": nx, "NP": _port(e_step, "p")["shape"][0],
             "NF": function_entry(fwd)["inputs"][4]["shape"][0], "K3_INDEX": _k3_index(model, controller),
             "STEP": step, "FD": fwd, "STEP_H": f'"{step}.h"', "FD_H": f'"{fwd}.h"'}
     csrc = Path(str(resources.files("ftsmc.runtime") / "csrc"))
@@ -163,7 +169,7 @@ def _loop_lib(model: str, controller: str) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(build_shared(sources, [gen / model], tuple(f"-D{k}={v}" for k, v in defs.items()),
                                        tag=f"loop-{model}-{controller}")))
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.ftsmc_closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [dp] * 7 + [
+    lib.ftsmc_closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [dp] * 8 + [
         ctypes.c_int, dp, ctypes.c_int, dp, dp]
     lib.ftsmc_closed_loop.restype = ctypes.c_int
     lib.ftsmc_ncols.restype = ctypes.c_int
@@ -177,13 +183,15 @@ def initial_state(prob: Problem) -> np.ndarray:
 
 
 def run_c(prob: Problem) -> np.ndarray:
-    """The C loop; returns the log (rows x columns: t, q, dq, qd, tau, s, D, D_hat[, k3])."""
+    """The C loop; returns the log (rows x columns: t, q, dq, qd, tau, s, D, D_hat[, k3]);
+    tau is the applied (saturated) torque."""
     lib = _loop_lib(prob.model, prob.controller)
     rows = -(-prob.n_steps // prob.log_every)
     log = np.zeros((rows, lib.ftsmc_ncols()))
     x0 = initial_state(prob)
     c = np.ascontiguousarray
-    rc = lib.ftsmc_closed_loop(prob.n_steps, prob.log_every, prob.h, c(prob.p_ctrl), c(prob.p_nom), c(prob.p_plant),
+    rc = lib.ftsmc_closed_loop(prob.n_steps, prob.log_every, prob.h, c(prob.p_ctrl), c(prob.tau_max),
+                               c(prob.p_nom), c(prob.p_plant),
                                c(prob.p_fric), c(x0 if x0.size else np.zeros(1)), c(prob.q0), c(prob.dq0),
                                prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log)
     if rc:
@@ -215,8 +223,9 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
     for k in range(prob.n_steps):
         t = k * h
         qd, dqd, ddqd = _sines_eval(*prob.ref, nq, t)
-        tau, xn, s, dhat = (np.asarray(v, float).ravel() for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl))
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))):
+        tau, xn, s, dhat, tau_cmd = (np.asarray(v, float).ravel()
+                                     for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
             raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s")
         if k % prob.log_every == 0:
             td = _sines_eval(*prob.dist, nq, t)[0]

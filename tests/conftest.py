@@ -12,18 +12,30 @@ _SIG = {"sig": lambda x, r: np.sign(x) * np.abs(x) ** r}
 
 
 def lambdify_spec(spec: FunctionSpec):
-    """Evaluate a FunctionSpec with SymPy lambdify (NumPy), Solve by numpy.linalg.solve."""
+    """Evaluate a FunctionSpec with SymPy lambdify (NumPy), Solve by numpy.linalg.solve; the
+    spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments."""
     args = [list(p.symbols) for p in spec.inputs]
-    parts = []
-    for _, out in spec.outputs:
+
+    def part(out, args):
         if isinstance(out, Solve):
             fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"])
             fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"])
-            parts.append(lambda *a, fa=fa, fb=fb: np.linalg.solve(np.array(fa(*a), float), np.array(fb(*a), float)))
-        else:
-            f = sp.lambdify(args, out, modules=[_SIG, "numpy"])
-            parts.append(lambda *a, f=f, shape=out.shape: np.array(f(*a), float).reshape(shape))
-    return lambda *a: [p(*[list(map(float, np.ravel(x))) for x in a]) for p in parts]
+            return lambda *a: np.linalg.solve(np.array(fa(*a), float), np.array(fb(*a), float))
+        f = sp.lambdify(args, out, modules=[_SIG, "numpy"])
+        return lambda *a: np.array(f(*a), float).reshape(out.shape)
+
+    lets = []
+    for syms, out in spec.solves:
+        lets.append(part(out, list(args)))
+        args = args + [list(syms)]
+    parts = [part(out, args) for _, out in spec.outputs]
+
+    def call(*a):
+        vals = [list(map(float, np.ravel(x))) for x in a]
+        for f in lets:
+            vals.append(list(np.ravel(f(*vals))))
+        return [p(*vals) for p in parts]
+    return call
 
 
 def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
@@ -42,6 +54,8 @@ def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
                 base = defaults.get(name, 9.8 if name == "g" else 1.0)
                 vals.append(base * rng.uniform(0.9, 1.1))
             out.append(np.array(vals))
+        elif port["name"] == "tau_max":
+            out.append(rng.uniform(0.5, 40.0, size))     # some joints saturate, some do not
         elif port["name"] == "x":
             # k3 entries must stay positive; others are observer states around the velocity scale
             vals = [rng.uniform(5, 20) if n.startswith("k3") else rng.uniform(-2, 2) for n in names]

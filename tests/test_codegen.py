@@ -65,9 +65,10 @@ def test_manifest_records_contract():
     m = manifest()
     assert m["versions"] == {"casadi": ca.__version__, "sympy": __import__("sympy").__version__}
     step = m["functions"]["arm2pm_proposed_step"]
-    assert [p["name"] for p in step["inputs"]] == ["q", "dq", "qd", "dqd", "ddqd", "x", "p"]
-    assert [p["name"] for p in step["outputs"]] == ["tau", "x_next", "s", "D_hat"]
-    p = step["inputs"][-1]["entries"]
+    assert [p["name"] for p in step["inputs"]] == ["q", "dq", "qd", "dqd", "ddqd", "x", "p", "tau_max"]
+    assert [p["name"] for p in step["outputs"]] == ["tau", "x_next", "s", "D_hat", "tau_cmd"]
+    assert step["inputs"][-1]["entries"] == ["tau_max1", "tau_max2"]
+    p = step["inputs"][6]["entries"]
     assert p[:5] == ["m1", "m2", "l1", "l2", "g"] and p[-1] == "h"
     assert p[5:13] == ["lam1", "lam2", "a", "b", "kap1", "kap2", "nu1", "nu2"]
     assert p[13:18] == ["k1", "k2", "k3", "k4", "k5"]

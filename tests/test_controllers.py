@@ -77,7 +77,8 @@ def test_observer_uses_nominal_forward_dynamics_of_the_applied_torque():
     for _ in range(10):
         q, dq, qd, dqd, ddqd = (rng.uniform(-1, 1, 2) for _ in range(5))
         z2 = rng.uniform(-1, 1, 2)
-        tau, x_next, _, _ = step(q, dq, qd, dqd, ddqd, np.concatenate([dq, z2]), p)
+        tau, x_next, _, _, tau_cmd = step(q, dq, qd, dqd, ddqd, np.concatenate([dq, z2]), p, [np.inf] * 2)
+        np.testing.assert_array_equal(tau, tau_cmd)
         f0_step = (x_next.ravel()[:2] - dq) / h - z2
         pa = p[:5]
         f0 = np.linalg.solve(mass(q, pa)[0], tau.ravel() - cor(q, dq, pa)[0] @ dq - grav(q, pa)[0].ravel())
@@ -86,7 +87,7 @@ def test_observer_uses_nominal_forward_dynamics_of_the_applied_torque():
 
 def _values(cid, entry):
     vals = scenario.controller_values(scenario.load(), cid)
-    return np.array([vals[n] for n in entry["inputs"][-1]["entries"]])
+    return np.array([vals[n] for n in entry["inputs"][6]["entries"]])
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -99,7 +100,7 @@ def test_step_finite_at_zero_errors(cid, precision):
     p = _values(cid, entry)
     for q, dq in (([0.3, -1.2], [0.0, 0.0]), ([0.0, 0.0], [0.5, -0.2])):
         x0 = init(q, dq, p)[0]
-        tau, x_next, s, d = step(q, dq, q, dq, [0.0, 0.0], x0, p)
+        tau, x_next, s, d, _ = step(q, dq, q, dq, [0.0, 0.0], x0, p, [50.0, 50.0])
         for v in (tau, x_next, s, d):
             assert np.all(np.isfinite(v))
         assert np.all(s == 0)
@@ -108,7 +109,7 @@ def test_step_finite_at_zero_errors(cid, precision):
 def test_aftdo_k3_kept_above_k3_min():
     entry = manifest()["functions"]["arm2pm_proposed_step"]
     p = _values("proposed", entry)
-    names = entry["inputs"][-1]["entries"]
+    names = entry["inputs"][6]["entries"]
     p[names.index("k3")] = 1.0
     step, init = CFunction("arm2pm_proposed_step"), CFunction("arm2pm_proposed_init")
     x = init([0, 0], [0, 0], p)[0]
@@ -117,6 +118,6 @@ def test_aftdo_k3_kept_above_k3_min():
     x[xn.index("k3_2")] = 1.0
     x[xn.index("uf_2")] = 0.0                       # delta > 0 on joint 2: k3 shrinks, clamped
     p[names.index("h")] = 0.5
-    x_next = step([0.1, 0.1], [0, 0], [0, 0], [0, 0], [0, 0], x, p)[1].ravel()
+    x_next = step([0.1, 0.1], [0, 0], [0, 0], [0, 0], [0, 0], x, p, [np.inf] * 2)[1].ravel()
     assert x_next[xn.index("k3_1")] > 1.0
     assert x_next[xn.index("k3_2")] == pytest.approx(p[names.index("k3_min")])

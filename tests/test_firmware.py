@@ -203,7 +203,7 @@ def test_firmware_float_matches_host_double(baked, traj, host_out, arm_build):
     tau_in = []
     for i in range(N_SAMPLES):
         args = [f32(traj[k][i]) for k in ("q", "dq", "qd", "dqd", "ddqd")]
-        tau, x, _, _ = (np.asarray(v.full()).ravel() for v in step(*args, x, p))
+        tau, x, _, _, _ = (np.asarray(v.full()).ravel() for v in step(*args, x, p, [np.inf] * 2))
         tau_in.append(tau)
     ref = host_out("double")["tau"]
     e_in = np.max(np.abs(np.array(tau_in) - ref))

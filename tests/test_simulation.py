@@ -17,7 +17,9 @@ def sig(x, r):
 
 
 def numpy_closed_loop(scen, case=1):
-    """SPEC §5 with the proposed controller, written from the spec alone (closed-form 2-link arm)."""
+    """SPEC §5 with the proposed controller, written from the spec alone (closed-form 2-link arm);
+    with ``limits.tau_max`` the applied torque is clipped and drives observer and plant (§9)."""
+    tau_max = np.array(scen.get("limits", {}).get("tau_max", [np.inf, np.inf]), float)
     g = scen["gains"]
     h, n_steps = scen["h"], int(round(scen["horizon"] / scen["h"]))
 
@@ -58,7 +60,7 @@ def numpy_closed_loop(scen, case=1):
         u_r = -g["kap1"] * sig(s, g["nu1"]) - g["kap2"] * sig(s, g["nu2"])
         u = ddqd - z2 + u_eq + u_r
         N0, B0, G0 = nom(q, dq)
-        tau = N0 @ u + B0 @ dq + G0
+        tau = np.clip(N0 @ u + B0 @ dq + G0, -tau_max, tau_max)
         D = accel(tru, q, dq, tau + tau_d(t), True) - accel(nom, q, dq, tau, False)
         rows.append(np.concatenate([[t], q, tau, s, D, z2, k3]))
         # observer and adaptation: one explicit Euler step with tau
@@ -89,6 +91,18 @@ def test_c_loop_equals_independent_numpy(case):
     ref = numpy_closed_loop(scen, case)
     got = np.column_stack([tr.t, tr.q, tr.tau, tr.s, tr.D, tr.D_hat, tr.k3])
     assert got.shape == ref.shape
+    scale = np.maximum(1.0, np.abs(ref).max(0))
+    assert np.max(np.abs(got - ref) / scale) < 1e-9
+
+
+def test_c_loop_with_actuator_limits_equals_independent_numpy():
+    """SPEC §9: limits that bind on both joints for most of the first 0.3 s (unlimited peaks 23 and 30 N m)."""
+    scen = scenario.load(overrides=["horizon=0.3", "log_every=1", "limits.tau_max=[10.0, 20.0]"])
+    tr = simulate(scen, "proposed", 1, backend="c")
+    ref = numpy_closed_loop(scen, 1)
+    got = np.column_stack([tr.t, tr.q, tr.tau, tr.s, tr.D, tr.D_hat, tr.k3])
+    assert np.mean(np.abs(tr.tau) >= [10.0, 20.0], axis=0).min() > 0.2      # both saturate for a while
+    assert np.all(np.abs(tr.tau) <= [10.0, 20.0])
     scale = np.maximum(1.0, np.abs(ref).max(0))
     assert np.max(np.abs(got - ref) / scale) < 1e-9
 

@@ -32,6 +32,8 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_sign CASADI_PREFIX(sign)
@@ -65,6 +67,24 @@ casadi_real casadi_fabs(casadi_real x) {
 #endif
 }
 
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmax(x, y);
+#endif
+}
+
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return fmin(x, y);
+#endif
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void arm2pm_ndo_step_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -77,209 +97,232 @@ CASADI_SYMBOL_EXPORT int arm2pm_ndo_step_casadi_real_size(void) { return (int) s
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {15, 1, 1};
 
-/* arm2pm_ndo_step:(q[2],dq[2],qd[2],dqd[2],ddqd[2],x[2],p[15])->(tau[2],x_next[2],s[2],D_hat[2]) */
+/* arm2pm_ndo_step:(q[2],dq[2],qd[2],dqd[2],ddqd[2],x[2],p[15],tau_max[2])->(tau[2],x_next[2],s[2],D_hat[2],tau_cmd[2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41;
-  a00=arg[6]? arg[6][4] : 0;
-  a01=arg[6]? arg[6][2] : 0;
-  a02=arg[6]? arg[6][0] : 0;
-  a03=(a01*a02);
-  a04=arg[0]? arg[0][0] : 0;
-  a05=cos(a04);
-  a03=(a03*a05);
-  a06=arg[6]? arg[6][1] : 0;
-  a07=(a01*a06);
-  a07=(a07*a05);
-  a03=(a03+a07);
-  a07=arg[6]? arg[6][3] : 0;
-  a05=(a07*a06);
-  a08=arg[0]? arg[0][1] : 0;
-  a09=(a04+a08);
-  a09=cos(a09);
-  a05=(a05*a09);
-  a03=(a03+a05);
-  a03=(a00*a03);
-  a05=arg[1]? arg[1][1] : 0;
-  a10=arg[1]? arg[1][0] : 0;
-  a11=(a10*a01);
-  a11=(a11*a07);
-  a11=(a11*a06);
-  a12=sin(a08);
-  a11=(a11*a12);
-  a13=(a05*a01);
-  a13=(a13*a07);
-  a13=(a13*a06);
-  a13=(a13*a12);
-  a11=(a11+a13);
-  a11=(a05*a11);
-  a03=(a03-a11);
-  a11=casadi_sq(a07);
-  a11=(a06*a11);
-  a13=(a01*a07);
-  a13=(a13*a06);
-  a14=cos(a08);
-  a15=(a13*a14);
-  a15=(a11+a15);
-  a16=arg[4]? arg[4][1] : 0;
-  a17=arg[5]? arg[5][1] : 0;
-  a18=(a16-a17);
-  a19=arg[6]? arg[6][13] : 0;
-  a20=(a05*a19);
-  a18=(a18-a20);
-  a21=arg[6]? arg[6][9] : 0;
-  a22=arg[6]? arg[6][5] : 0;
-  a23=arg[2]? arg[2][1] : 0;
-  a08=(a08-a23);
-  a23=casadi_sign(a08);
-  a24=casadi_fabs(a08);
-  a25=arg[6]? arg[6][7] : 0;
-  a26=pow(a24,a25);
-  a23=(a23*a26);
-  a23=(a22*a23);
-  a26=arg[6]? arg[6][6] : 0;
-  a27=arg[3]? arg[3][1] : 0;
-  a27=(a05-a27);
-  a28=casadi_sign(a27);
-  a27=casadi_fabs(a27);
-  a29=arg[6]? arg[6][8] : 0;
-  a30=pow(a27,a29);
-  a30=(a28*a30);
-  a30=(a26*a30);
-  a23=(a23+a30);
-  a30=atan(a08);
-  a23=(a23+a30);
-  a30=casadi_sign(a23);
-  a31=casadi_fabs(a23);
-  a32=arg[6]? arg[6][11] : 0;
-  a33=pow(a31,a32);
-  a33=(a30*a33);
-  a33=(a21*a33);
-  a18=(a18-a33);
-  a34=arg[6]? arg[6][10] : 0;
-  a35=arg[6]? arg[6][12] : 0;
-  a31=pow(a31,a35);
-  a30=(a30*a31);
-  a30=(a34*a30);
-  a18=(a18-a30);
-  a31=(1./a29);
-  a31=(a31/a26);
-  a36=1.;
-  a08=casadi_sq(a08);
-  a08=(a36+a08);
-  a08=(1./a08);
-  a37=(a25*a22);
-  a38=-1.;
-  a38=(a38+a25);
-  a24=pow(a24,a38);
-  a24=(a37*a24);
-  a08=(a08+a24);
-  a08=(a31*a08);
-  a24=2.;
-  a24=(a24-a29);
-  a27=pow(a27,a24);
-  a28=(a28*a27);
-  a08=(a08*a28);
-  a18=(a18-a08);
-  a28=(a15*a18);
-  a03=(a03+a28);
-  a28=casadi_sq(a01);
-  a02=(a02*a28);
-  a28=(a06*a28);
-  a02=(a02+a28);
-  a02=(a02+a11);
-  a28=(2.*a01);
-  a28=(a28*a07);
-  a28=(a28*a06);
-  a28=(a28*a14);
-  a02=(a02+a28);
-  a28=arg[4]? arg[4][0] : 0;
-  a14=arg[5]? arg[5][0] : 0;
-  a27=(a28-a14);
-  a39=(a10*a19);
-  a27=(a27-a39);
-  a40=arg[2]? arg[2][0] : 0;
-  a04=(a04-a40);
-  a40=casadi_sign(a04);
-  a41=casadi_fabs(a04);
-  a25=pow(a41,a25);
-  a40=(a40*a25);
-  a22=(a22*a40);
-  a40=arg[3]? arg[3][0] : 0;
-  a40=(a10-a40);
-  a25=casadi_sign(a40);
-  a40=casadi_fabs(a40);
-  a29=pow(a40,a29);
-  a29=(a25*a29);
-  a26=(a26*a29);
-  a22=(a22+a26);
-  a26=atan(a04);
-  a22=(a22+a26);
-  a26=casadi_sign(a22);
-  a29=casadi_fabs(a22);
-  a32=pow(a29,a32);
-  a32=(a26*a32);
-  a21=(a21*a32);
-  a27=(a27-a21);
-  a29=pow(a29,a35);
-  a26=(a26*a29);
-  a34=(a34*a26);
-  a27=(a27-a34);
-  a04=casadi_sq(a04);
-  a36=(a36+a04);
-  a36=(1./a36);
-  a41=pow(a41,a38);
-  a37=(a37*a41);
-  a36=(a36+a37);
-  a31=(a31*a36);
-  a40=pow(a40,a24);
-  a25=(a25*a40);
-  a31=(a31*a25);
-  a27=(a27-a31);
-  a02=(a02*a27);
-  a03=(a03+a02);
-  a05=(a10*a05);
-  a05=(a05*a01);
+  casadi_real a36, a37, a38, a39, a40;
+  a00=arg[7]? arg[7][0] : 0;
+  a01=(-a00);
+  a02=arg[6]? arg[6][4] : 0;
+  a03=arg[6]? arg[6][2] : 0;
+  a04=arg[6]? arg[6][0] : 0;
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][0] : 0;
+  a07=cos(a06);
   a05=(a05*a07);
-  a05=(a05*a06);
-  a05=(a05*a12);
-  a03=(a03-a05);
-  if (res[0]!=0) res[0][0]=a03;
-  a15=(a15*a27);
-  a11=(a11*a18);
-  a15=(a15+a11);
-  a00=(a00*a07);
-  a00=(a00*a06);
-  a00=(a00*a09);
-  a15=(a15+a00);
+  a08=arg[6]? arg[6][1] : 0;
+  a09=(a03*a08);
+  a09=(a09*a07);
+  a05=(a05+a09);
+  a09=arg[6]? arg[6][3] : 0;
+  a07=(a09*a08);
+  a10=arg[0]? arg[0][1] : 0;
+  a11=(a06+a10);
+  a11=cos(a11);
+  a07=(a07*a11);
+  a05=(a05+a07);
+  a05=(a02*a05);
+  a07=arg[1]? arg[1][1] : 0;
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a12*a03);
+  a13=(a13*a09);
+  a13=(a13*a08);
+  a14=sin(a10);
+  a13=(a13*a14);
+  a15=(a07*a03);
+  a15=(a15*a09);
+  a15=(a15*a08);
+  a15=(a15*a14);
+  a13=(a13+a15);
+  a13=(a07*a13);
+  a15=(a05-a13);
+  a16=casadi_sq(a09);
+  a16=(a08*a16);
+  a17=(a03*a09);
+  a17=(a17*a08);
+  a18=cos(a10);
+  a19=(a17*a18);
+  a19=(a16+a19);
+  a20=arg[4]? arg[4][1] : 0;
+  a21=arg[5]? arg[5][1] : 0;
+  a20=(a20-a21);
+  a22=arg[6]? arg[6][13] : 0;
+  a23=(a07*a22);
+  a20=(a20-a23);
+  a24=arg[6]? arg[6][9] : 0;
+  a25=arg[6]? arg[6][5] : 0;
+  a26=arg[2]? arg[2][1] : 0;
+  a10=(a10-a26);
+  a26=casadi_sign(a10);
+  a27=casadi_fabs(a10);
+  a28=arg[6]? arg[6][7] : 0;
+  a29=pow(a27,a28);
+  a26=(a26*a29);
+  a26=(a25*a26);
+  a29=arg[6]? arg[6][6] : 0;
+  a30=arg[3]? arg[3][1] : 0;
+  a30=(a07-a30);
+  a31=casadi_sign(a30);
+  a30=casadi_fabs(a30);
+  a32=arg[6]? arg[6][8] : 0;
+  a33=pow(a30,a32);
+  a33=(a31*a33);
+  a33=(a29*a33);
+  a26=(a26+a33);
+  a33=atan(a10);
+  a26=(a26+a33);
+  a33=casadi_sign(a26);
+  a34=casadi_fabs(a26);
+  a35=arg[6]? arg[6][11] : 0;
+  a36=pow(a34,a35);
+  a36=(a33*a36);
+  a36=(a24*a36);
+  a20=(a20-a36);
+  a36=arg[6]? arg[6][10] : 0;
+  a37=arg[6]? arg[6][12] : 0;
+  a34=pow(a34,a37);
+  a33=(a33*a34);
+  a33=(a36*a33);
+  a20=(a20-a33);
+  a33=(1./a32);
+  a33=(a33/a29);
+  a34=1.;
   a10=casadi_sq(a10);
-  a13=(a13*a10);
-  a13=(a13*a12);
-  a15=(a15+a13);
-  if (res[0]!=0) res[0][1]=a15;
-  a15=arg[6]? arg[6][14] : 0;
-  a19=(a19*a15);
-  a28=(a28-a21);
-  a28=(a28-a34);
-  a28=(a28-a31);
-  a28=(a19*a28);
-  a28=(a14-a28);
-  if (res[1]!=0) res[1][0]=a28;
-  a16=(a16-a33);
-  a16=(a16-a30);
-  a16=(a16-a08);
-  a19=(a19*a16);
-  a19=(a17-a19);
-  if (res[1]!=0) res[1][1]=a19;
-  if (res[2]!=0) res[2][0]=a22;
-  if (res[2]!=0) res[2][1]=a23;
-  a14=(a14+a39);
-  if (res[3]!=0) res[3][0]=a14;
-  a17=(a17+a20);
-  if (res[3]!=0) res[3][1]=a17;
+  a10=(a34+a10);
+  a10=(1./a10);
+  a38=(a28*a25);
+  a39=-1.;
+  a39=(a39+a28);
+  a27=pow(a27,a39);
+  a27=(a38*a27);
+  a10=(a10+a27);
+  a10=(a33*a10);
+  a27=2.;
+  a27=(a27-a32);
+  a30=pow(a30,a27);
+  a31=(a31*a30);
+  a10=(a10*a31);
+  a20=(a20-a10);
+  a10=(a19*a20);
+  a15=(a15+a10);
+  a10=casadi_sq(a03);
+  a04=(a04*a10);
+  a10=(a08*a10);
+  a04=(a04+a10);
+  a04=(a04+a16);
+  a10=(2.*a03);
+  a10=(a10*a09);
+  a10=(a10*a08);
+  a10=(a10*a18);
+  a04=(a04+a10);
+  a10=arg[4]? arg[4][0] : 0;
+  a18=arg[5]? arg[5][0] : 0;
+  a10=(a10-a18);
+  a31=(a12*a22);
+  a10=(a10-a31);
+  a30=arg[2]? arg[2][0] : 0;
+  a06=(a06-a30);
+  a30=casadi_sign(a06);
+  a40=casadi_fabs(a06);
+  a28=pow(a40,a28);
+  a30=(a30*a28);
+  a25=(a25*a30);
+  a30=arg[3]? arg[3][0] : 0;
+  a30=(a12-a30);
+  a28=casadi_sign(a30);
+  a30=casadi_fabs(a30);
+  a32=pow(a30,a32);
+  a32=(a28*a32);
+  a29=(a29*a32);
+  a25=(a25+a29);
+  a29=atan(a06);
+  a25=(a25+a29);
+  a29=casadi_sign(a25);
+  a32=casadi_fabs(a25);
+  a35=pow(a32,a35);
+  a35=(a29*a35);
+  a24=(a24*a35);
+  a10=(a10-a24);
+  a32=pow(a32,a37);
+  a29=(a29*a32);
+  a36=(a36*a29);
+  a10=(a10-a36);
+  a06=casadi_sq(a06);
+  a34=(a34+a06);
+  a34=(1./a34);
+  a40=pow(a40,a39);
+  a38=(a38*a40);
+  a34=(a34+a38);
+  a33=(a33*a34);
+  a30=pow(a30,a27);
+  a28=(a28*a30);
+  a33=(a33*a28);
+  a10=(a10-a33);
+  a33=(a04*a10);
+  a15=(a15+a33);
+  a07=(a12*a07);
+  a07=(a07*a03);
+  a07=(a07*a09);
+  a07=(a07*a08);
+  a07=(a07*a14);
+  a15=(a15-a07);
+  a01=casadi_fmax(a01,a15);
+  a00=casadi_fmin(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[7]? arg[7][1] : 0;
+  a03=(-a01);
+  a10=(a19*a10);
+  a20=(a16*a20);
+  a10=(a10+a20);
+  a02=(a02*a09);
+  a02=(a02*a08);
+  a02=(a02*a11);
+  a10=(a10+a02);
+  a12=casadi_sq(a12);
+  a17=(a17*a12);
+  a17=(a17*a14);
+  a10=(a10+a17);
+  a03=casadi_fmax(a03,a10);
+  a01=casadi_fmin(a01,a03);
+  if (res[0]!=0) res[0][1]=a01;
+  a03=arg[6]? arg[6][14] : 0;
+  a22=(a22*a03);
+  a13=(a13-a05);
+  a13=(a13+a07);
+  a13=(a13+a00);
+  a00=(a13/a04);
+  a19=(a19/a04);
+  a02=(a02+a17);
+  a01=(a01-a02);
+  a13=(a19*a13);
+  a01=(a01-a13);
+  a13=casadi_sq(a19);
+  a13=(a13*a04);
+  a16=(a16-a13);
+  a01=(a01/a16);
+  a19=(a19*a01);
+  a00=(a00-a19);
+  a00=(a00+a18);
+  a00=(a00+a31);
+  a00=(a22*a00);
+  a00=(a18-a00);
+  if (res[1]!=0) res[1][0]=a00;
+  a01=(a01+a21);
+  a01=(a01+a23);
+  a22=(a22*a01);
+  a22=(a21-a22);
+  if (res[1]!=0) res[1][1]=a22;
+  if (res[2]!=0) res[2][0]=a25;
+  if (res[2]!=0) res[2][1]=a26;
+  a18=(a18+a31);
+  if (res[3]!=0) res[3][0]=a18;
+  a21=(a21+a23);
+  if (res[3]!=0) res[3][1]=a21;
+  if (res[4]!=0) res[4][0]=a15;
+  if (res[4]!=0) res[4][1]=a10;
   return 0;
 }
 
@@ -301,9 +344,9 @@ CASADI_SYMBOL_EXPORT void arm2pm_ndo_step_incref(void) {
 CASADI_SYMBOL_EXPORT void arm2pm_ndo_step_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm2pm_ndo_step_n_in(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int arm2pm_ndo_step_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm2pm_ndo_step_n_out(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int arm2pm_ndo_step_n_out(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm2pm_ndo_step_default_in(casadi_int i) {
   switch (i) {
@@ -320,6 +363,7 @@ CASADI_SYMBOL_EXPORT const char* arm2pm_ndo_step_name_in(casadi_int i) {
     case 4: return "ddqd";
     case 5: return "x";
     case 6: return "p";
+    case 7: return "tau_max";
     default: return 0;
   }
 }
@@ -330,6 +374,7 @@ CASADI_SYMBOL_EXPORT const char* arm2pm_ndo_step_name_out(casadi_int i) {
     case 1: return "x_next";
     case 2: return "s";
     case 3: return "D_hat";
+    case 4: return "tau_cmd";
     default: return 0;
   }
 }
@@ -343,6 +388,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm2pm_ndo_step_sparsity_in(casadi_int i)
     case 4: return casadi_s0;
     case 5: return casadi_s0;
     case 6: return casadi_s1;
+    case 7: return casadi_s0;
     default: return 0;
   }
 }
@@ -353,21 +399,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm2pm_ndo_step_sparsity_out(casadi_int i
     case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm2pm_ndo_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm2pm_ndo_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -32,8 +32,8 @@ const casadi_int* arm2pm_ndo_step_sparsity_in(casadi_int i);
 const casadi_int* arm2pm_ndo_step_sparsity_out(casadi_int i);
 int arm2pm_ndo_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm2pm_ndo_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm2pm_ndo_step_SZ_ARG 7
-#define arm2pm_ndo_step_SZ_RES 4
+#define arm2pm_ndo_step_SZ_ARG 8
+#define arm2pm_ndo_step_SZ_RES 5
 #define arm2pm_ndo_step_SZ_IW 0
 #define arm2pm_ndo_step_SZ_W 0
 void arm2pm_ndo_step_casadi_version(int* major, int* minor, int* patch);

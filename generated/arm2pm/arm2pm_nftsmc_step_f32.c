@@ -32,6 +32,8 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -66,6 +68,24 @@ casadi_real casadi_fabs(casadi_real x) {
 #endif
 }
 
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmaxf(x, y);
+#endif
+}
+
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return fminf(x, y);
+#endif
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void arm2pm_nftsmc_step_f32_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -79,164 +99,174 @@ static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {0, 1, 1};
 static const casadi_int casadi_s2[3] = {12, 1, 1};
 
-/* arm2pm_nftsmc_step_f32:(q[2],dq[2],qd[2],dqd[2],ddqd[2],x[0],p[12])->(tau[2],x_next[0],s[2],D_hat[2]) */
+/* arm2pm_nftsmc_step_f32:(q[2],dq[2],qd[2],dqd[2],ddqd[2],x[0],p[12],tau_max[2])->(tau[2],x_next[0],s[2],D_hat[2],tau_cmd[2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30;
-  a00=arg[6]? arg[6][4] : 0;
-  a01=arg[6]? arg[6][2] : 0;
-  a02=arg[6]? arg[6][0] : 0;
-  a03=(a01*a02);
-  a04=arg[0]? arg[0][0] : 0;
-  a05=cosf(a04);
-  a03=(a03*a05);
-  a06=arg[6]? arg[6][1] : 0;
-  a07=(a01*a06);
-  a07=(a07*a05);
-  a03=(a03+a07);
-  a07=arg[6]? arg[6][3] : 0;
-  a05=(a07*a06);
-  a08=arg[0]? arg[0][1] : 0;
-  a09=(a04+a08);
-  a09=cosf(a09);
-  a05=(a05*a09);
-  a03=(a03+a05);
-  a03=(a00*a03);
-  a05=arg[1]? arg[1][1] : 0;
-  a10=arg[1]? arg[1][0] : 0;
-  a11=(a10*a01);
-  a11=(a11*a07);
-  a11=(a11*a06);
-  a12=sinf(a08);
-  a11=(a11*a12);
-  a13=(a05*a01);
-  a13=(a13*a07);
-  a13=(a13*a06);
-  a13=(a13*a12);
-  a11=(a11+a13);
-  a11=(a05*a11);
-  a03=(a03-a11);
-  a11=casadi_sq(a07);
-  a11=(a06*a11);
-  a13=(a01*a07);
-  a13=(a13*a06);
-  a14=cosf(a08);
-  a15=(a13*a14);
-  a15=(a11+a15);
-  a16=arg[4]? arg[4][1] : 0;
-  a17=arg[6]? arg[6][9] : 0;
-  a18=arg[2]? arg[2][1] : 0;
-  a08=(a08-a18);
-  a18=arg[6]? arg[6][5] : 0;
-  a19=casadi_sign(a08);
-  a20=casadi_fabs(a08);
-  a21=arg[6]? arg[6][7] : 0;
-  a22=powf(a20,a21);
-  a19=(a19*a22);
-  a19=(a18*a19);
-  a08=(a08+a19);
-  a19=arg[6]? arg[6][6] : 0;
-  a22=arg[3]? arg[3][1] : 0;
-  a22=(a05-a22);
-  a23=casadi_sign(a22);
-  a22=casadi_fabs(a22);
-  a24=arg[6]? arg[6][8] : 0;
-  a25=powf(a22,a24);
-  a25=(a23*a25);
-  a25=(a19*a25);
-  a08=(a08+a25);
-  a25=(a17*a08);
-  a16=(a16-a25);
-  a25=arg[6]? arg[6][10] : 0;
-  a26=casadi_sign(a08);
-  a26=(a25*a26);
-  a16=(a16-a26);
-  a26=(1.f/a19);
-  a26=(a26/a24);
-  a27=1.f;
-  a28=(a18*a21);
-  a29=-1.f;
-  a29=(a29+a21);
-  a20=powf(a20,a29);
-  a20=(a28*a20);
-  a20=(a27+a20);
-  a20=(a26*a20);
-  a30=2.f;
-  a30=(a30-a24);
-  a22=powf(a22,a30);
-  a23=(a23*a22);
-  a20=(a20*a23);
-  a16=(a16-a20);
-  a20=(a15*a16);
-  a03=(a03+a20);
-  a20=arg[4]? arg[4][0] : 0;
-  a23=arg[2]? arg[2][0] : 0;
-  a04=(a04-a23);
-  a23=casadi_sign(a04);
-  a22=casadi_fabs(a04);
-  a21=powf(a22,a21);
-  a23=(a23*a21);
-  a18=(a18*a23);
-  a04=(a04+a18);
-  a18=arg[3]? arg[3][0] : 0;
-  a18=(a10-a18);
-  a23=casadi_sign(a18);
-  a18=casadi_fabs(a18);
-  a24=powf(a18,a24);
-  a24=(a23*a24);
-  a19=(a19*a24);
-  a04=(a04+a19);
-  a17=(a17*a04);
-  a20=(a20-a17);
-  a17=casadi_sign(a04);
-  a25=(a25*a17);
-  a20=(a20-a25);
-  a22=powf(a22,a29);
-  a28=(a28*a22);
-  a27=(a27+a28);
-  a26=(a26*a27);
-  a18=powf(a18,a30);
-  a23=(a23*a18);
-  a26=(a26*a23);
-  a20=(a20-a26);
-  a26=casadi_sq(a01);
-  a02=(a02*a26);
-  a26=(a06*a26);
-  a02=(a02+a26);
-  a02=(a02+a11);
-  a26=(2.f*a01);
-  a26=(a26*a07);
-  a26=(a26*a06);
-  a26=(a26*a14);
-  a02=(a02+a26);
-  a02=(a20*a02);
-  a03=(a03+a02);
-  a05=(a10*a05);
-  a05=(a05*a01);
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
+  a00=arg[7]? arg[7][0] : 0;
+  a01=(-a00);
+  a02=arg[6]? arg[6][4] : 0;
+  a03=arg[6]? arg[6][2] : 0;
+  a04=arg[6]? arg[6][0] : 0;
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][0] : 0;
+  a07=cosf(a06);
   a05=(a05*a07);
-  a05=(a05*a06);
-  a05=(a05*a12);
-  a03=(a03-a05);
-  if (res[0]!=0) res[0][0]=a03;
-  a15=(a15*a20);
-  a11=(a11*a16);
-  a15=(a15+a11);
-  a00=(a00*a07);
-  a00=(a00*a06);
-  a00=(a00*a09);
-  a15=(a15+a00);
-  a10=casadi_sq(a10);
-  a13=(a13*a10);
-  a13=(a13*a12);
-  a15=(a15+a13);
-  if (res[0]!=0) res[0][1]=a15;
-  if (res[2]!=0) res[2][0]=a04;
-  if (res[2]!=0) res[2][1]=a08;
-  a08=0.f;
-  if (res[3]!=0) res[3][0]=a08;
-  if (res[3]!=0) res[3][1]=a08;
+  a08=arg[6]? arg[6][1] : 0;
+  a09=(a03*a08);
+  a09=(a09*a07);
+  a05=(a05+a09);
+  a09=arg[6]? arg[6][3] : 0;
+  a07=(a09*a08);
+  a10=arg[0]? arg[0][1] : 0;
+  a11=(a06+a10);
+  a11=cosf(a11);
+  a07=(a07*a11);
+  a05=(a05+a07);
+  a05=(a02*a05);
+  a07=arg[1]? arg[1][1] : 0;
+  a12=arg[1]? arg[1][0] : 0;
+  a13=(a12*a03);
+  a13=(a13*a09);
+  a13=(a13*a08);
+  a14=sinf(a10);
+  a13=(a13*a14);
+  a15=(a07*a03);
+  a15=(a15*a09);
+  a15=(a15*a08);
+  a15=(a15*a14);
+  a13=(a13+a15);
+  a13=(a07*a13);
+  a05=(a05-a13);
+  a13=casadi_sq(a09);
+  a13=(a08*a13);
+  a15=(a03*a09);
+  a15=(a15*a08);
+  a16=cosf(a10);
+  a17=(a15*a16);
+  a17=(a13+a17);
+  a18=arg[4]? arg[4][1] : 0;
+  a19=arg[6]? arg[6][9] : 0;
+  a20=arg[2]? arg[2][1] : 0;
+  a10=(a10-a20);
+  a20=arg[6]? arg[6][5] : 0;
+  a21=casadi_sign(a10);
+  a22=casadi_fabs(a10);
+  a23=arg[6]? arg[6][7] : 0;
+  a24=powf(a22,a23);
+  a21=(a21*a24);
+  a21=(a20*a21);
+  a10=(a10+a21);
+  a21=arg[6]? arg[6][6] : 0;
+  a24=arg[3]? arg[3][1] : 0;
+  a24=(a07-a24);
+  a25=casadi_sign(a24);
+  a24=casadi_fabs(a24);
+  a26=arg[6]? arg[6][8] : 0;
+  a27=powf(a24,a26);
+  a27=(a25*a27);
+  a27=(a21*a27);
+  a10=(a10+a27);
+  a27=(a19*a10);
+  a18=(a18-a27);
+  a27=arg[6]? arg[6][10] : 0;
+  a28=casadi_sign(a10);
+  a28=(a27*a28);
+  a18=(a18-a28);
+  a28=(1.f/a21);
+  a28=(a28/a26);
+  a29=1.f;
+  a30=(a20*a23);
+  a31=-1.f;
+  a31=(a31+a23);
+  a22=powf(a22,a31);
+  a22=(a30*a22);
+  a22=(a29+a22);
+  a22=(a28*a22);
+  a32=2.f;
+  a32=(a32-a26);
+  a24=powf(a24,a32);
+  a25=(a25*a24);
+  a22=(a22*a25);
+  a18=(a18-a22);
+  a22=(a17*a18);
+  a05=(a05+a22);
+  a22=arg[4]? arg[4][0] : 0;
+  a25=arg[2]? arg[2][0] : 0;
+  a06=(a06-a25);
+  a25=casadi_sign(a06);
+  a24=casadi_fabs(a06);
+  a23=powf(a24,a23);
+  a25=(a25*a23);
+  a20=(a20*a25);
+  a06=(a06+a20);
+  a20=arg[3]? arg[3][0] : 0;
+  a20=(a12-a20);
+  a25=casadi_sign(a20);
+  a20=casadi_fabs(a20);
+  a26=powf(a20,a26);
+  a26=(a25*a26);
+  a21=(a21*a26);
+  a06=(a06+a21);
+  a19=(a19*a06);
+  a22=(a22-a19);
+  a19=casadi_sign(a06);
+  a27=(a27*a19);
+  a22=(a22-a27);
+  a24=powf(a24,a31);
+  a30=(a30*a24);
+  a29=(a29+a30);
+  a28=(a28*a29);
+  a20=powf(a20,a32);
+  a25=(a25*a20);
+  a28=(a28*a25);
+  a22=(a22-a28);
+  a28=casadi_sq(a03);
+  a04=(a04*a28);
+  a28=(a08*a28);
+  a04=(a04+a28);
+  a04=(a04+a13);
+  a28=(2.f*a03);
+  a28=(a28*a09);
+  a28=(a28*a08);
+  a28=(a28*a16);
+  a04=(a04+a28);
+  a04=(a22*a04);
+  a05=(a05+a04);
+  a07=(a12*a07);
+  a07=(a07*a03);
+  a07=(a07*a09);
+  a07=(a07*a08);
+  a07=(a07*a14);
+  a05=(a05-a07);
+  a01=casadi_fmax(a01,a05);
+  a00=casadi_fmin(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[7]? arg[7][1] : 0;
+  a01=(-a00);
+  a17=(a17*a22);
+  a13=(a13*a18);
+  a17=(a17+a13);
+  a02=(a02*a09);
+  a02=(a02*a08);
+  a02=(a02*a11);
+  a17=(a17+a02);
+  a12=casadi_sq(a12);
+  a15=(a15*a12);
+  a15=(a15*a14);
+  a17=(a17+a15);
+  a01=casadi_fmax(a01,a17);
+  a00=casadi_fmin(a00,a01);
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[2]!=0) res[2][0]=a06;
+  if (res[2]!=0) res[2][1]=a10;
+  a10=0.f;
+  if (res[3]!=0) res[3][0]=a10;
+  if (res[3]!=0) res[3][1]=a10;
+  if (res[4]!=0) res[4][0]=a05;
+  if (res[4]!=0) res[4][1]=a17;
   return 0;
 }
 
@@ -258,9 +288,9 @@ CASADI_SYMBOL_EXPORT void arm2pm_nftsmc_step_f32_incref(void) {
 CASADI_SYMBOL_EXPORT void arm2pm_nftsmc_step_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int arm2pm_nftsmc_step_f32_n_in(void) { return 7;}
+CASADI_SYMBOL_EXPORT casadi_int arm2pm_nftsmc_step_f32_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int arm2pm_nftsmc_step_f32_n_out(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int arm2pm_nftsmc_step_f32_n_out(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_real arm2pm_nftsmc_step_f32_default_in(casadi_int i) {
   switch (i) {
@@ -277,6 +307,7 @@ CASADI_SYMBOL_EXPORT const char* arm2pm_nftsmc_step_f32_name_in(casadi_int i) {
     case 4: return "ddqd";
     case 5: return "x";
     case 6: return "p";
+    case 7: return "tau_max";
     default: return 0;
   }
 }
@@ -287,6 +318,7 @@ CASADI_SYMBOL_EXPORT const char* arm2pm_nftsmc_step_f32_name_out(casadi_int i) {
     case 1: return "x_next";
     case 2: return "s";
     case 3: return "D_hat";
+    case 4: return "tau_cmd";
     default: return 0;
   }
 }
@@ -300,6 +332,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm2pm_nftsmc_step_f32_sparsity_in(casadi
     case 4: return casadi_s0;
     case 5: return casadi_s1;
     case 6: return casadi_s2;
+    case 7: return casadi_s0;
     default: return 0;
   }
 }
@@ -310,21 +343,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* arm2pm_nftsmc_step_f32_sparsity_out(casad
     case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int arm2pm_nftsmc_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int arm2pm_nftsmc_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -32,8 +32,8 @@ const casadi_int* arm2pm_sto_step_f32_sparsity_in(casadi_int i);
 const casadi_int* arm2pm_sto_step_f32_sparsity_out(casadi_int i);
 int arm2pm_sto_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int arm2pm_sto_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define arm2pm_sto_step_f32_SZ_ARG 7
-#define arm2pm_sto_step_f32_SZ_RES 4
+#define arm2pm_sto_step_f32_SZ_ARG 8
+#define arm2pm_sto_step_f32_SZ_RES 5
 #define arm2pm_sto_step_f32_SZ_IW 0
 #define arm2pm_sto_step_f32_SZ_W 0
 void arm2pm_sto_step_f32_casadi_version(int* major, int* minor, int* patch);

@@ -82,13 +82,15 @@ static int plant_rk4(double h, double *q, double *dq, const double *tau, const d
 int ftsmc_ncols(void) { return NCOLS; }
 
 /* Runs n_steps samples, logging every log_every-th (rows = ceil(n_steps / log_every)).
+ * tau_max: actuator limits (+inf: none); the plant gets, and the log holds, the applied torque.
  * p_nom: nominal arm parameters (for the true D = q''_true - f0); f0 uses zero friction.
- * Returns 0, or 1 + the index of the first sample whose torque or state is not finite. */
-int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl, const double *p_nom,
-                      const double *p_plant, const double *p_fric, const double *x0, const double *q0,
-                      const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log) {
+ * Returns 0, or 1 + the index of the first sample whose torque or state is not finite
+ * (or whose commanded torque is NaN). */
+int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl, const double *tau_max,
+                      const double *p_nom, const double *p_plant, const double *p_fric, const double *x0,
+                      const double *q0, const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log) {
     double q[NQ], dq[NQ], qd[NQ], dqd[NQ], ddqd[NQ], x[NX > 0 ? NX : 1], xn[NX > 0 ? NX : 1];
-    double tau[NQ], s[NQ], dhat[NQ], td[NQ], td_half[NQ], td_next[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    double tau[NQ], tau_cmd[NQ], s[NQ], dhat[NQ], td[NQ], td_half[NQ], td_next[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
     const double *stages[4];
     const double *arg[STEP_ARG];
     double *res[STEP_RES];
@@ -106,10 +108,11 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
         double t = k * h;
         sines(Kr, ref, t, qd, dqd, ddqd);
         arg[0] = q; arg[1] = dq; arg[2] = qd; arg[3] = dqd; arg[4] = ddqd; arg[5] = x; arg[6] = p_ctrl;
-        res[0] = tau; res[1] = xn; res[2] = s; res[3] = dhat;
+        arg[7] = tau_max;
+        res[0] = tau; res[1] = xn; res[2] = s; res[3] = dhat; res[4] = tau_cmd;
         if (STEP(arg, res, iw, w, 0)) return 1 + k;
         for (i = 0; i < NQ; ++i)
-            if (!isfinite(tau[i])) return 1 + k;
+            if (!isfinite(tau[i]) || isnan(tau_cmd[i])) return 1 + k;
         for (i = 0; i < NX; ++i)
             if (!isfinite(xn[i])) return 1 + k;
         if (k % log_every == 0) {
