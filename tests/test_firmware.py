@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from ftsmc.runtime import build, cli, export
-from ftsmc.runtime import firmware_bench as fb
+from ftsmc.runtime.bench import firmware as fb
 
 N_SAMPLES = 400     # 0.08 s of case 1: the transient, where the observer and surface work hardest
 REL = 1e-12         # double vs double
@@ -111,7 +111,7 @@ def test_export_layout_order_and_determinism(tmp_path):
 
 def test_export_and_bake_need_no_sympy(tmp_path):
     code = ("import sys\nsys.modules['sympy'] = None\n"
-            "from ftsmc.runtime import export, firmware_bench\n"
+            "from ftsmc.runtime import export\nfrom ftsmc.runtime.bench import firmware\n"
             f"export.export_bundle({str(tmp_path / 'b')!r}, 'proposed', 'float', True)\n"
             "assert 'sympy' not in [m.split('.')[0] for m, v in sys.modules.items() if v is not None]\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -4,7 +4,7 @@ Also the pieces the firmware test shares: a recorded closed-loop trajectory (Cas
 from generated/, SPEC §5 "one sample"), a C harness that replays it through ``ftsmc_step`` and
 prints the results bit-exactly, and helpers to build a bundle with make and run it.
 
-``python -m ftsmc.runtime.firmware_bench`` prints the Markdown table of :func:`firmware_figures`
+``python -m ftsmc.runtime.bench.firmware`` prints the Markdown table of :func:`firmware_figures`
 and, with ``--write``, puts it into BENCHMARKS.md.
 """
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, export, scenario
+from .. import build, export, scenario
 
 CLOCK_MHZ = 168.0          # STM32F4-class Cortex-M4F
 BENCH_SAMPLES = 50         # steps traced per configuration
@@ -54,7 +54,7 @@ def record_trajectory(n: int = 400, controller: str = "proposed", case: int = 1,
     """
     from dataclasses import replace
 
-    from . import simulate
+    from .. import simulate
     prob = replace(simulate.problem(scenario.load(scenario_path), controller, case), n_steps=n)
     f = build.load_function(f"{prob.model}_{controller}_step")
     keys = ("q", "dq", "qd", "dqd", "ddqd", "tau", "s", "d_hat")
@@ -100,7 +100,7 @@ def harness_c(traj: dict, precision: str, n: int | None = None, nonfinite: bool 
     arrays = "".join(_c_array(k.upper(), traj[k][:n], precision) for k in ("q", "dq", "qd", "dqd", "ddqd"))
     arrays += _c_array("Q0", traj["q0"], precision) + _c_array("DQ0", traj["dq0"], precision)
     checks = "".join(f'    nonfinite("{lab}", {which}, {val});\n' for lab, which, val in _NONFINITE)
-    return f"""/* Firmware test harness written by ftsmc.runtime.firmware_bench: replays a recorded
+    return f"""/* Firmware test harness written by ftsmc.runtime.bench.firmware: replays a recorded
  * closed-loop trajectory ({n} samples) through ftsmc_step. */
 #include <math.h>
 #include <string.h>
@@ -415,7 +415,7 @@ def markdown(fig: dict) -> str:
 Controller `proposed` (arm2pm), exported with `ftsmc export [--precision double] [--bake]`,
 built by the bundle's Makefile with arm-none-eabi-gcc `-O2 -mcpu=cortex-m4 -mthumb
 -mfpu=fpv4-sp-d16 -mfloat-abi=hard`, newlib-nano libm, `--gc-sections`; produced by
-`python -m ftsmc.runtime.firmware_bench --write` (`firmware_figures()`).
+`python -m ftsmc.runtime.bench.firmware --write` (`firmware_figures()`).
 
 {chr(10).join(rows)}
 

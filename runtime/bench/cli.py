@@ -1,0 +1,101 @@
+"""``ftsmc bench`` on the command line: run every group, write BENCHMARKS.md, print the goals
+(or every figure as JSON)."""
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import tempfile
+from pathlib import Path
+
+from .. import scenario as scenario_mod
+from ..build import compiler, generated_dir
+from .derive_all import bench_derive
+from .forward import bench_forward
+from .harness import Modes, not_measured, say
+from .loop import bench_compare, bench_loop
+from .machine import machine
+from .report import goals, markdown, old_firmware_section
+from .steps import CTRL_MODEL, bench_steps
+
+DESCRIPTION = "``ftsmc bench``: the generated C against its peers, recorded in BENCHMARKS.md (issue #6)."
+
+
+def bench_firmware(modes: Modes, enabled: bool) -> tuple[dict, str | None]:
+    """(figures or {"not_measured": reason}, Markdown section or None)."""
+    if not enabled:
+        return not_measured("disabled (--no-firmware)"), None
+    try:
+        fw = importlib.import_module("ftsmc.runtime.bench.firmware")
+    except ModuleNotFoundError as e:
+        return not_measured(f"ftsmc.runtime.bench.firmware is not available ({e.name})"), None
+    try:
+        kwargs = {} if modes.firmware_samples is None else {"samples": modes.firmware_samples}
+        fig = fw.firmware_figures(progress=say, **kwargs)
+        section = fw.markdown(fig) if hasattr(fw, "markdown") else None
+    except Exception as e:          # a missing toolchain or a failing build: recorded, never fatal
+        return not_measured(str(e).splitlines()[0] if str(e) else type(e).__name__), None
+    return fig, section
+
+
+def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True) -> tuple[dict, str | None]:
+    """Every figure (the ``--json`` document) and the firmware Markdown section, if measured."""
+    modes = Modes(quick)
+    compiler()
+    scen = scenario_mod.load()
+    res = {"quick": quick, "machine": machine()}
+    with tempfile.TemporaryDirectory(prefix="ftsmc-bench-") as tmp:
+        work = Path(tmp)
+        res["derive_s"], res["code_size"], folders = bench_derive(modes, work)
+        folders[CTRL_MODEL] = generated_dir()                 # n = 2: the committed generated code
+        res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
+    res["step_ns"] = bench_steps(modes, scen)
+    res["loop_s"], res["loop_check"] = bench_loop(modes, scen)
+    res["compare_s"] = bench_compare(modes, scen)
+    res["firmware"], fw_section = bench_firmware(modes, firmware)
+    res["goals"] = goals(res)
+    return res, fw_section
+
+
+def _json_safe(x):
+    """The figures with non-finite floats as null (strict JSON; a failed check is also a
+    not_measured figure, so nothing is lost)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("bench", help="benchmarks against peers, written into BENCHMARKS.md",
+                              description=DESCRIPTION)
+    p.add_argument("--quick", action="store_true",
+                   help="fewer repeats; Python loops shortened to 500 samples and extrapolated")
+    p.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
+    p.add_argument("--md", type=Path, default=Path("BENCHMARKS.md"), help="Markdown file to (re)write")
+    p.add_argument("--no-md", action="store_true", help="do not write the Markdown file")
+    p.add_argument("--pinocchio", choices=("auto", "cxx", "python", "off"), default="auto",
+                   help="Pinocchio contender: C++ harness (auto falls back to the Python binding), Python, off")
+    p.add_argument("--no-firmware", action="store_true", help="skip the firmware figures")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    res, fw_section = run_all(args.quick, args.pinocchio, not args.no_firmware)
+    if not args.no_md:
+        text = markdown(res, fw_section, old_firmware_section(args.md))
+        tmp = args.md.with_name(f".{args.md.name}.tmp")
+        tmp.write_text(text)
+        tmp.replace(args.md)
+        say(f"wrote {args.md}")
+    if args.json:
+        print(json.dumps(_json_safe(res), indent=1, sort_keys=True, allow_nan=False))
+    else:
+        for key, v in res["goals"].items():
+            met = "not measured" if v["met"] is None else ("met" if v["met"] else "NOT met")
+            val = "-" if v["value"] is None else f"{v['value']:.2f}"
+            print(f"{v['what']}: {val} -> {met}")
+    return 0

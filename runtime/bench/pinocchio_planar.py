@@ -1,0 +1,138 @@
+"""Pinocchio's ``aba`` for the planar arm: C++ from the ``pin`` wheel's headers
+(``csrc/bench_pinocchio.cpp``, built once and cached) or the Python binding."""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from ..build import BuildError, cache_dir
+from .harness import Sampler, csrc, python_sampler, say
+from .machine import version
+from .planar import split_params
+
+
+def _cmeel_prefix() -> Path | None:
+    try:
+        import cmeel
+        prefix = Path(cmeel.__path__[0]).parent / "cmeel.prefix"
+    except ImportError:
+        return None
+    return prefix if (prefix / "include" / "pinocchio").is_dir() else None
+
+
+class PinocchioCxx:
+    """``pinocchio::aba`` compiled from the wheel's headers (header-only, g++ -O2 -DNDEBUG)."""
+
+    impl = "C++ (pin wheel headers, header-only, g++ -O2 -DNDEBUG)"
+
+    def __init__(self):
+        prefix = _cmeel_prefix()
+        if prefix is None:
+            raise BuildError("the pin wheel has no headers under cmeel.prefix")
+        inc = prefix / "include"
+        if not (inc / "eigen3" / "Eigen").is_dir() and not Path("/usr/include/eigen3/Eigen").is_dir():
+            raise BuildError("Eigen headers not found (pip install cmeel-eigen, or apt-get install libeigen3-dev)")
+        cxx = os.environ.get("CXX", "g++")
+        if shutil.which(cxx) is None:
+            raise BuildError(f"no C++ compiler {cxx!r}")
+        src = csrc() / "bench_pinocchio.cpp"
+        flags = ["-std=c++17", "-O2", "-DNDEBUG", "-fPIC", "-shared", f"-I{inc}", f"-I{inc / 'eigen3'}",
+                 "-I/usr/include/eigen3", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                 "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
+        h = hashlib.sha256(json.dumps([cxx, flags, version("pin")]).encode() + src.read_bytes())
+        out = cache_dir() / f"bench-pinocchio-{h.hexdigest()[:16]}.so"
+        if not out.exists():
+            say("compiling the Pinocchio harness (header-only C++, about a minute, cached) ...")
+            out.parent.mkdir(parents=True, exist_ok=True)
+            tmp = out.with_suffix(f".{os.getpid()}.tmp")
+            proc = subprocess.run([cxx, *flags, str(src), "-o", str(tmp)], capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BuildError(f"compiling the Pinocchio harness failed:\n{proc.stderr[-2000:]}")
+            tmp.replace(out)
+        self._lib = ctypes.CDLL(str(out))
+        dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+        self._lib.pin_build.argtypes = [ctypes.c_int, dp]
+        self._lib.pin_call.argtypes = [dp] * 5
+        self._lib.pin_time.argtypes = [dp] * 4 + [ctypes.c_long, ctypes.c_int, dp]
+        self.n = 0
+
+    def build(self, n: int, point_mass: bool, p_arm) -> None:
+        m, l, r, inertia, g = split_params(list(p_arm), n, point_mass)
+        full = np.ascontiguousarray(np.r_[m, l, r, inertia, g], float)
+        self.n = self._lib.pin_build(n, full)
+
+    def __call__(self, q, dq, tau, p, pf):
+        out = np.zeros(self.n)
+        c = lambda x: np.ascontiguousarray(x, float)
+        self._lib.pin_call(c(q), c(dq), c(tau), c(pf), out)
+        return out
+
+    def sampler(self, inputs, sample_s: float, py_sample_s: float) -> Sampler:
+        """Like :meth:`TimedC.sampler`; the model must have been built for ``inputs[3]``."""
+        q, dq, tau, _, pf = (np.ascontiguousarray(x, float) for x in inputs)
+        ns = np.zeros(1)
+        self._lib.pin_time(q, dq, tau, pf, 2000, 1, ns)
+        n_calls = max(1000, int(sample_s * 1e9 / max(ns[0], 0.1)))
+
+        def one() -> float:
+            self._lib.pin_time(q, dq, tau, pf, n_calls, 1, ns)
+            return float(ns[0])
+        return Sampler(one, n_calls)
+
+
+class PinocchioPython:
+    """``pinocchio.aba`` through its Python binding (one Python call per evaluation)."""
+
+    impl = "Python binding (pinocchio.aba)"
+
+    def __init__(self):
+        import pinocchio
+        self.pin = pinocchio
+
+    def build(self, n: int, point_mass: bool, p_arm) -> None:
+        pin = self.pin
+        m, l, r, inertia, g = split_params(list(p_arm), n, point_mass)
+        model, parent = pin.Model(), 0
+        for i in range(n):
+            placement = pin.SE3(np.eye(3), np.array([l[i - 1] if i else 0.0, 0.0, 0.0]))
+            parent = model.addJoint(parent, pin.JointModelRZ(), placement, f"j{i + 1}")
+            model.appendBodyToJoint(parent, pin.Inertia(m[i], np.array([r[i], 0.0, 0.0]), np.eye(3) * inertia[i]),
+                                    pin.SE3.Identity())
+        model.gravity.linear = np.array([0.0, -g, 0.0])
+        self.model, self.data, self.n = model, model.createData(), n
+
+    def __call__(self, q, dq, tau, p, pf):
+        n = self.n
+        tq = tau - (pf[:n] * np.tanh(dq / pf[n]) + pf[n + 1:] * dq)
+        return np.array(self.pin.aba(self.model, self.data, q, dq, tq))
+
+    def sampler(self, inputs, sample_s: float, py_sample_s: float) -> Sampler:
+        return python_sampler(self, [np.asarray(x, float) for x in inputs], py_sample_s)
+
+
+def pinocchio_backend(choice: str):
+    """(backend or None, note): ``cxx`` falls back to nothing (not to Python) so figures stay comparable."""
+    if choice == "off":
+        return None, "not measured: disabled (--pinocchio off)"
+    if version("pin") is None:
+        return None, "not measured: pin not installed (pip install pin cmeel-eigen)"
+    try:
+        return (PinocchioCxx() if choice in ("auto", "cxx") else PinocchioPython()), ""
+    except (BuildError, OSError) as e:
+        if choice == "auto":
+            say(f"Pinocchio C++ harness unavailable ({str(e).splitlines()[0]}); using the Python binding")
+            try:
+                return PinocchioPython(), ""
+            except ImportError as e2:
+                return None, f"not measured: {e2}"
+        return None, f"not measured: {str(e).splitlines()[0]}"
+    except ImportError as e:
+        return None, f"not measured: {e}"
+
