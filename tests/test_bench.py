@@ -79,7 +79,11 @@ QUICK_KEYS = ("fd_ns.n2.ftsmc", "fd_ns.n2.casadi_recursive", "fd_ns.n2.pinocchio
               "fd_ns.n2.numpy", "fd_ns.n6.ftsmc", "fd_ns.n6.casadi_recursive", "fd_ns.n6.pinocchio",
               "fd_ns.n6.lambdify", "fd_ns.n6.numpy", "loop_s.c", "loop_s.python_c", "loop_s.numpy",
               "compare_s", "derive_s.default", "derive_s.n2", "derive_s.n3", "derive_s.n4", "derive_s.n6",
-              "code_size.n6", "firmware", "machine.cpu", "goals.fd_n6_vs_recursive")
+              "code_size.n6", "firmware", "machine.cpu", "goals.fd_n6_vs_recursive",
+              *(f"{kind}.{robot}.{who}" for robot in ("ur5", "panda") for kind in ("fd_ns", "id_ns")
+                for who in ("ftsmc", "casadi_recursive", "pinocchio_cxx")),
+              "derive_s.ur5", "derive_s.panda", "goals.fd_ur5_vs_recursive", "goals.fd_panda_vs_pinocchio",
+              "goals.id_panda_vs_recursive", "goals.derive_7dof_s")
 
 
 def _missing(doc, paths) -> list[str]:
@@ -141,5 +145,147 @@ def test_quick_run_reports_every_key(tmp_path):
     assert res["firmware"] == {"not_measured": "disabled (--no-firmware)"}
     text = md.read_text()
     for heading in ("## Machine", "## Goals", "## 1. Forward dynamics", "## 2. Controller step",
-                    "## 3. Closed loop", "## 4. `derive-all`", "## Firmware (Cortex-M4F, QEMU mps2-an386)"):
+                    "## 3. Closed loop", "## 4. `derive-all`", "## 5. Robots from URDF", "## Firmware (Cortex-M4F, QEMU mps2-an386)"):
         assert heading in text
+
+
+# --- robots from URDF (issue 9 item 7) --------------------------------------------------------------
+ROBOTS = ("ur5", "panda")
+
+
+def _erd_urdf(robot):
+    """example-robot-data's URDF of the robot (the development copy before generated/ ships one)."""
+    import glob
+    import os
+    hits = glob.glob(os.path.join(sys.prefix, "lib", "python3*", "site-packages", "cmeel.prefix", "share",
+                                  "example-robot-data", "robots",
+                                  {"ur5": "ur_description/urdf/ur5_robot.urdf",
+                                   "panda": "panda_description/urdf/panda.urdf"}[robot]))
+    return hits[0] if hits else None
+
+
+def _robot(robot):
+    """(chain, gravity, p_arm, Pinocchio model built from the URDF, manifest model entry or None).
+
+    With the robot in generated/manifest.json: its chain and URDF (Pinocchio parses the URDF on its
+    own, joints off the chain locked at 0). Otherwise example-robot-data's URDF, the chain read off
+    Pinocchio's model (the fallback tests the bench's code only)."""
+    pin = pytest.importorskip("pinocchio")
+    from ftsmc.runtime.build import manifest
+    entry = manifest()["models"].get(robot)
+    if entry and "chain" in entry:
+        full = pin.buildModelFromUrdf(str(bench.robots.urdf_path(entry)))
+        keep = {j["joint"] for j in entry["chain"]}
+        lock = [i for i in range(1, full.njoints) if full.names[i] not in keep]
+        model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        assert [model.names[i] for i in range(1, model.njoints)] == [j["joint"] for j in entry["chain"]]
+        chain, gravity = entry["chain"], entry["gravity"]
+    else:
+        path = _erd_urdf(robot)
+        if path is None:
+            pytest.skip("example-robot-data not installed and the robot not in generated/")
+        full = pin.buildModelFromUrdf(path)
+        lock = [i for i in range(1, full.njoints) if "finger" in full.names[i]]
+        model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        chain, gravity, entry = _chain_of(model), [0.0, 0.0, -1.0], None
+    p_arm = np.concatenate([model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)] + [[9.81]])
+    return chain, gravity, p_arm, model, entry
+
+
+def _chain_of(model):
+    """The manifest's chain layout read off a Pinocchio model (joint placement, axis, type)."""
+    axes = {"X": [1.0, 0.0, 0.0], "Y": [0.0, 1.0, 0.0], "Z": [0.0, 0.0, 1.0]}
+    chain = []
+    for i in range(1, model.njoints):
+        short, M = model.joints[i].shortname(), model.jointPlacements[i]
+        kind = "revolute" if short.startswith("JointModelR") else "prismatic"
+        axis = list(model.joints[i].extract().axis) if short.endswith("Unaligned") else axes[short[-1]]
+        chain.append({"joint": model.names[i], "type": kind, "R": M.rotation.tolist(), "p": M.translation.tolist(),
+                      "axis": axis, "body": model.names[i]})
+    return chain
+
+
+def _pin_cases(model, p_arm, k=20, seed=5):
+    """Random states, inertias scaled per body (physically consistent), friction; and a Pinocchio
+    model with those inertias for each."""
+    import pinocchio as pin
+    rng, n, out = np.random.default_rng(seed), model.nq, []
+    for _ in range(k):
+        s = rng.uniform(0.5, 2.0, n)
+        p = np.r_[np.repeat(s, 10) * p_arm[:-1], p_arm[-1]]
+        m = model.copy()
+        for i in range(n):
+            m.inertias[i + 1] = pin.Inertia.FromDynamicParameters(p[10 * i:10 * i + 10])
+        pf = np.r_[rng.uniform(0, 0.5, n), rng.uniform(0.03, 0.1), rng.uniform(0, 0.3, n)]
+        out.append((m, rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n), p, pf))
+    return out
+
+
+def _pin_forward(m, q, dq, tau, pf):
+    import pinocchio as pin
+    n = m.nq
+    return pin.aba(m, m.createData(), q, dq, tau - (pf[:n] * np.tanh(dq / pf[n]) + pf[n + 1:] * dq))
+
+
+def _pin_inverse(m, q, dq, a):
+    import pinocchio as pin
+    return pin.rnea(m, m.createData(), q, dq, a)
+
+
+def _worst(pairs):
+    """max |a - b| / max(1, |a|) over (reference, other) pairs; NaN or inf anywhere -> inf."""
+    return bench.max_rel_err(lambda k: pairs[k][0], lambda k: pairs[k][1], [[k] for k in range(len(pairs))])
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_recursive_aba_and_rnea_match_pinocchio(robot):
+    chain, gravity, p_arm, model, _ = _robot(robot)
+    aba, rnea = bench.spatial.aba(chain, gravity), bench.spatial.rnea(chain, gravity)
+    fd, inv = [], []
+    for m, q, dq, x, p, pf in _pin_cases(model, p_arm):
+        fd.append((_pin_forward(m, q, dq, x, pf), np.asarray(aba(q, dq, x, p, pf)).ravel()))
+        inv.append((_pin_inverse(m, q, dq, x), np.asarray(rnea(q, dq, x, p)).ravel()))
+    assert _worst(fd) < 1e-10 and _worst(inv) < 1e-10
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_generated_robot_dynamics_match_pinocchio(robot):
+    """ftsmc's generated forward and inverse C against Pinocchio's aba/rnea on the shipped URDF."""
+    chain, gravity, p_arm, model, entry = _robot(robot)
+    if entry is None:
+        pytest.skip(f"{robot} is not in generated/manifest.json yet")
+    fe, ie = bench.robots.dynamics_entry(robot, "forward"), bench.robots.dynamics_entry(robot, "inverse")
+    fwd, inv = CFunction(fe["files"]["double"]["symbol"]), CFunction(ie["files"]["double"]["symbol"])
+    fidx = bench.robots.friction_index(fe, chain)
+    assert np.allclose(bench.robots.defaults(fe, "p_arm"), p_arm, rtol=1e-12, atol=1e-12)
+    fd, iv = [], []
+    for m, q, dq, x, p, pf in _pin_cases(model, p_arm, k=10):
+        pf_gen = np.empty_like(pf)
+        pf_gen[fidx] = pf
+        fd.append((_pin_forward(m, q, dq, x, pf), fwd(q, dq, x, p, pf_gen)[0].ravel()))
+        iv.append((_pin_inverse(m, q, dq, x), inv(q, dq, x, p)[0].ravel()))
+    assert _worst(fd) < 1e-10, "generated forward dynamics disagrees with pinocchio.aba"
+    assert _worst(iv) < 1e-10, "generated inverse dynamics disagrees with pinocchio.rnea"
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_pinocchio_chain_harness_matches_python(robot):
+    """The bench's C++ harness builds the chain as Pinocchio's own URDF parser does."""
+    chain, gravity, p_arm, model, _ = _robot(robot)
+    try:
+        harness = bench.pinocchio_chain.PinocchioChain(chain, gravity, p_arm)
+    except bench.robots.BuildError as e:
+        pytest.skip(f"Pinocchio C++ harness not buildable: {str(e).splitlines()[0]}")
+    m, q, dq, x, _, pf = _pin_cases(model, p_arm, k=1)[0]
+    assert _worst([(_pin_forward(model, q, dq, x, pf), harness.forward(q, dq, x, pf)),
+                   (_pin_inverse(model, q, dq, x), harness.inverse(q, dq, x))]) < 1e-10
+
+
+def test_agreement_times_only_contenders_that_agree():
+    good = lambda *a: np.array([1.0, 2.0])
+    calls = {"a": good, "b": good, "c": lambda *a: np.array([1.0, 2.5]), "d": lambda *a: np.array([np.nan, 2.0])}
+    errs, ok = bench.robots.agreement(calls, [[0]] * 2)
+    assert ok == ["a", "b"] and errs["a~b"] == 0.0 and errs["a~d"] == float("inf")
+    assert bench.robots.agreement({"a": good, "d": calls["d"]}, [[0]])[1] == []       # two that disagree
+    assert bench.robots.agreement({"a": good, "c": calls["c"]}, [[0]])[1] == []
+    assert bench.robots.agreement({"a": good, "b": good, "c": calls["c"]}, [[0]])[1] == ["a", "b"]

@@ -12,16 +12,20 @@ never fails because the machine is slow), one module per thing measured:
 3. :mod:`.loop` — the closed loop of SPEC §5 in C, in Python over the compiled functions and in
    hand NumPy, and the whole comparison (7 controllers x 5 cases);
 4. :mod:`.derive_all` — ``derive-all`` wall time and generated code size;
-5. :mod:`.firmware` — the firmware figures (Cortex-M4F under QEMU), when its tools exist.
+5. :mod:`.firmware` — the firmware figures (Cortex-M4F under QEMU), when its tools exist;
+6. :mod:`.robots` — forward and inverse dynamics of the URDF robots (UR5, Panda): the generated
+   C against a recursive ABA / RNEA in CasADi SX from the manifest's chain (:mod:`.spatial`) and
+   Pinocchio's C++ ``aba`` / ``rnea`` (:mod:`.pinocchio_chain`), and ``derive-all --urdf``.
 
 Shared: :mod:`.harness` (run modes, statistics, the C timing harness ``csrc/bench_harness.c``,
 ``clock_gettime``, many calls per sample, ``-O2``; the agreement check), :mod:`.machine`,
-:mod:`.report` (goals and BENCHMARKS.md), :mod:`.cli` (``ftsmc bench``: register/run).
+:mod:`.report` (goals and BENCHMARKS.md; the robots' part in :mod:`.report_robots`), :mod:`.cli` (``ftsmc bench``: register/run).
 SymPy is imported only inside the functions that need it (lambdify, the ablations), so
 ``import ftsmc.runtime.bench`` keeps the runtime free of SymPy.
 """
 from __future__ import annotations
 
+from . import machine, pinocchio_chain, report, robots, spatial
 from .cli import register, run, run_all
 from .forward import fd_inputs
 from .harness import CHECK_TOL, measured, max_rel_err, not_measured, stats
@@ -29,6 +33,6 @@ from .loop import numpy_loop
 from .pinocchio_planar import PinocchioCxx, PinocchioPython, pinocchio_backend
 from .planar import ABLATIONS, ablation, casadi_recursive, lambdify_forward, numpy_forward, two_link_forward
 
-__all__ = ["ABLATIONS", "CHECK_TOL", "PinocchioCxx", "PinocchioPython", "ablation", "casadi_recursive",
+__all__ = ["machine", "pinocchio_chain", "report", "robots", "spatial", "ABLATIONS", "CHECK_TOL", "PinocchioCxx", "PinocchioPython", "ablation", "casadi_recursive",
            "fd_inputs", "lambdify_forward", "max_rel_err", "measured", "not_measured", "numpy_forward",
            "numpy_loop", "pinocchio_backend", "register", "run", "run_all", "stats", "two_link_forward"]

@@ -16,6 +16,7 @@ from .harness import Modes, not_measured, say
 from .loop import bench_compare, bench_loop
 from .machine import machine
 from .report import goals, markdown, old_firmware_section
+from .robots import bench_robots
 from .steps import CTRL_MODEL, bench_steps
 
 DESCRIPTION = "``ftsmc bench``: the generated C against its peers, recorded in BENCHMARKS.md (issue #6)."
@@ -49,6 +50,10 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True)
         res["derive_s"], res["code_size"], folders = bench_derive(modes, work)
         folders[CTRL_MODEL] = generated_dir()                 # n = 2: the committed generated code
         res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
+        rob = bench_robots(modes, pinocchio, work)
+    res["fd_ns"].update(rob["fd_ns"])
+    res["derive_s"].update(rob["derive_s"])
+    res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]
     res["step_ns"] = bench_steps(modes, scen)
     res["loop_s"], res["loop_check"] = bench_loop(modes, scen)
     res["compare_s"] = bench_compare(modes, scen)

@@ -27,35 +27,42 @@ def _cmeel_prefix() -> Path | None:
     return prefix if (prefix / "include" / "pinocchio").is_dir() else None
 
 
+def build_pinocchio_harness(name: str) -> Path:
+    """``csrc/<name>`` compiled against the pin wheel's headers (header-only, g++ -O2 -DNDEBUG)
+    into a cached shared library (about a minute the first time)."""
+    prefix = _cmeel_prefix()
+    if prefix is None:
+        raise BuildError("the pin wheel has no headers under cmeel.prefix")
+    inc = prefix / "include"
+    if not (inc / "eigen3" / "Eigen").is_dir() and not Path("/usr/include/eigen3/Eigen").is_dir():
+        raise BuildError("Eigen headers not found (pip install cmeel-eigen, or apt-get install libeigen3-dev)")
+    cxx = os.environ.get("CXX", "g++")
+    if shutil.which(cxx) is None:
+        raise BuildError(f"no C++ compiler {cxx!r}")
+    src = csrc() / name
+    flags = ["-std=c++17", "-O2", "-DNDEBUG", "-fPIC", "-shared", f"-I{inc}", f"-I{inc / 'eigen3'}",
+             "-I/usr/include/eigen3", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+             "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
+    h = hashlib.sha256(json.dumps([cxx, flags, version("pin")]).encode() + src.read_bytes())
+    out = cache_dir() / f"{src.stem.replace('_', '-')}-{h.hexdigest()[:16]}.so"
+    if not out.exists():
+        say(f"compiling {name} (header-only Pinocchio C++, about a minute, cached) ...")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")
+        proc = subprocess.run([cxx, *flags, str(src), "-o", str(tmp)], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"compiling {name} failed:\n{proc.stderr[-2000:]}")
+        tmp.replace(out)
+    return out
+
+
 class PinocchioCxx:
     """``pinocchio::aba`` compiled from the wheel's headers (header-only, g++ -O2 -DNDEBUG)."""
 
     impl = "C++ (pin wheel headers, header-only, g++ -O2 -DNDEBUG)"
 
     def __init__(self):
-        prefix = _cmeel_prefix()
-        if prefix is None:
-            raise BuildError("the pin wheel has no headers under cmeel.prefix")
-        inc = prefix / "include"
-        if not (inc / "eigen3" / "Eigen").is_dir() and not Path("/usr/include/eigen3/Eigen").is_dir():
-            raise BuildError("Eigen headers not found (pip install cmeel-eigen, or apt-get install libeigen3-dev)")
-        cxx = os.environ.get("CXX", "g++")
-        if shutil.which(cxx) is None:
-            raise BuildError(f"no C++ compiler {cxx!r}")
-        src = csrc() / "bench_pinocchio.cpp"
-        flags = ["-std=c++17", "-O2", "-DNDEBUG", "-fPIC", "-shared", f"-I{inc}", f"-I{inc / 'eigen3'}",
-                 "-I/usr/include/eigen3", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-                 "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
-        h = hashlib.sha256(json.dumps([cxx, flags, version("pin")]).encode() + src.read_bytes())
-        out = cache_dir() / f"bench-pinocchio-{h.hexdigest()[:16]}.so"
-        if not out.exists():
-            say("compiling the Pinocchio harness (header-only C++, about a minute, cached) ...")
-            out.parent.mkdir(parents=True, exist_ok=True)
-            tmp = out.with_suffix(f".{os.getpid()}.tmp")
-            proc = subprocess.run([cxx, *flags, str(src), "-o", str(tmp)], capture_output=True, text=True)
-            if proc.returncode != 0:
-                raise BuildError(f"compiling the Pinocchio harness failed:\n{proc.stderr[-2000:]}")
-            tmp.replace(out)
+        out = build_pinocchio_harness("bench_pinocchio.cpp")
         self._lib = ctypes.CDLL(str(out))
         dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
         self._lib.pin_build.argtypes = [ctypes.c_int, dp]

@@ -4,7 +4,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from . import report_robots
 from .harness import measured, not_measured
+from .robots import ROBOTS
 
 GOALS = {"fd_n2_vs_recursive": 1.0, "fd_n6_vs_recursive": 1.2, "fd_vs_pinocchio": 10.0,
          "loop_c_vs_numpy": 200.0, "derive_default_s": 10.0, "derive_n6_s": 30.0}
@@ -38,6 +40,7 @@ def goals(res: dict) -> dict:
          GOALS["derive_default_s"], what="derive-all, default set (s, < 10)")
     goal("derive_n6_s", d["n6"]["median"] if measured(d.get("n6")) else None, GOALS["derive_n6_s"],
          what="derive-all --arm 6:dm (s, < 30)")
+    report_robots.goals(res, goal)
     return out
 
 
@@ -150,11 +153,15 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
           "| arms | wall time (s) | C files | C lines | C bytes | forward-dynamics C lines |",
           "|---|---:|---:|---:|---:|---:|"]
     for key, fig in res["derive_s"].items():
+        if key in ROBOTS:                                 # in section 5
+            continue
         cs = res["code_size"].get(key, {})
         label = "default set (arm2pm + 7 controllers, arm3dm)" if key == "default" else f"`--arm {key[1:]}:dm`"
         L.append(f"| {label} | {_fmt(fig, digits=2)} | {cs.get('files', '')} | {cs.get('lines', 0):,} | "
                  f"{cs.get('bytes', 0):,} | {cs.get('forward_lines', 0):,} |")
     L.append("")
+
+    L += report_robots.section(res)
 
     if fw_section:
         L += [fw_section.rstrip(), ""]

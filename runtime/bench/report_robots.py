@@ -1,0 +1,103 @@
+"""The robots part of the report (issue 9): goals and the BENCHMARKS.md section of :mod:`.robots`,
+with one sentence per missed goal saying by how much and what the measurement shows as the cause."""
+from __future__ import annotations
+
+from .harness import measured, not_measured
+from .robots import ROBOTS
+
+GOALS = {"fd_robot_vs_recursive": 0.8, "fd_robot_vs_pinocchio": 8.0, "id_robot_vs_recursive": 1.0,
+         "derive_7dof_s": 60.0}
+SEVEN_DOF = "panda"
+
+
+def _ratio(a, b) -> float | None:
+    return a["median"] / b["median"] if measured(a) and measured(b) else None
+
+
+def goals(res: dict, goal) -> None:
+    """Adds the robot goals through ``goal(key, value, target, better, what)`` of report.goals."""
+    fd, idn, d = res.get("fd_ns", {}), res.get("id_ns", {}), res.get("derive_s", {})
+    for r in ROBOTS:
+        f, i = fd.get(r, {}), idn.get(r, {})
+        goal(f"fd_{r}_vs_recursive", _ratio(f.get("ftsmc"), f.get("casadi_recursive")), GOALS["fd_robot_vs_recursive"],
+             "lower", f"{r}: generated forward / CasADi ABA (time ratio, <= 0.8)")
+        goal(f"fd_{r}_vs_pinocchio", _ratio(f.get("pinocchio_cxx"), f.get("ftsmc")), GOALS["fd_robot_vs_pinocchio"],
+             "higher", f"{r}: Pinocchio C++ aba / generated forward (speed-up, >= 8)")
+        goal(f"id_{r}_vs_recursive", _ratio(i.get("ftsmc"), i.get("casadi_recursive")), GOALS["id_robot_vs_recursive"],
+             "lower", f"{r}: generated inverse / CasADi RNEA (time ratio, <= 1)")
+    fig = d.get(SEVEN_DOF)
+    goal("derive_7dof_s", fig["median"] if measured(fig) else None, GOALS["derive_7dof_s"], "lower",
+         f"derive-all --urdf {SEVEN_DOF} (7 joints) with every controller (s, < 60)")
+
+
+def _fmt(fig) -> str:
+    if not measured(fig):
+        return (fig or not_measured("-")).get("not_measured", "not measured") if isinstance(fig, dict) else "–"
+    return f"{fig['median']:,.0f} ({fig['min']:,.0f}–{fig['max']:,.0f})"
+
+
+def _checks(chk: dict) -> str:
+    return "; ".join(f"{k.replace('casadi_recursive', 'casadi').replace('pinocchio_cxx', 'pinocchio')} "
+                     f"{v:.0e}" for k, v in chk.items()) or "–"
+
+
+def _why(res: dict, key: str, g: dict) -> str | None:
+    """One sentence for a missed goal: by how much, and the measured operation counts behind it."""
+    r = key.split("_")[1] if not key.startswith("derive") else SEVEN_DOF
+    ops = res.get("robot_ops", {}).get(r, {})
+    v, t = g["value"], g["target"]
+    if key.startswith("fd_") and key.endswith("recursive") or key.startswith("id_"):
+        kind, base = ("fd", "ABA") if key.startswith("fd_") else ("id", "RNEA")
+        o = ops.get(kind, {})
+        a, b = o.get("ftsmc"), o.get("casadi_recursive")
+        cause = (f"the generated C executes {a:,} CasADi instructions against {b:,} of the recursive {base} "
+                 f"({a / b:.2f}×)" if a and b else "instruction counts not available")
+        return (f"- {r}, {'forward' if kind == 'fd' else 'inverse'}: {v:.2f}× the CasADi {base}, {v / t:.2f}× the "
+                f"target ({t:g}×); {cause}.")
+    if key.endswith("pinocchio"):
+        return (f"- {r}, forward vs Pinocchio: {v:.1f}× faster than Pinocchio's C++ `aba`, short of {t:g}× by "
+                f"a factor {t / v:.2f}.")
+    if key == "derive_7dof_s":
+        return f"- derive-all of the {SEVEN_DOF}: {v:.1f} s, {v - t:.1f} s over the {t:g} s target."
+    return None
+
+
+def section(res: dict) -> list[str]:
+    """``## 5. Robots from URDF`` of BENCHMARKS.md."""
+    fd, idn, d = res.get("fd_ns", {}), res.get("id_ns", {}), res.get("derive_s", {})
+    chk, ops, g = res.get("robot_check", {}), res.get("robot_ops", {}), res.get("goals", {})
+    L = ["## 5. Robots from URDF (issue 9): dynamics ns per call", "",
+         "The shipped UR5 and Franka Panda (7 arm joints, fingers locked) of `generated/`. Contenders: "
+         "**ftsmc generated** (`<robot>_dynamics_forward` / `_inverse`); a recursive ABA / RNEA written in "
+         "CasADi SX from the manifest's kinematic chain (`runtime/bench/spatial.py`, Featherstone's spatial "
+         "algebra, same codegen options, `-O2`); Pinocchio's C++ `aba` / `rnea` on the same chain and "
+         "inertias (`runtime/csrc/bench_pinocchio_chain.cpp`, `g++ -O2 -DNDEBUG`). Forward dynamics "
+         "includes the friction Fc tanh(q'/vs) + Fv q' in every contender (Pinocchio: subtracted from τ "
+         "before `aba`). Timing at the URDF's inertias and a random state; before timing, every pair was "
+         "compared on 50 random states with the URDF inertias scaled per body (max |Δ| / max(1, |x|), "
+         "last column; a contender is timed only if it agrees with the others to 1e-10).", "",
+         "| robot | dynamics | ftsmc (ns) | CasADi recursive (ns) | Pinocchio C++ (ns) | ftsmc / recursive | "
+         "Pinocchio / ftsmc | CasADi instructions ftsmc / recursive | check |",
+         "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for r in ROBOTS:
+        for kind, figs, label in (("fd", fd.get(r, {}), "forward (ABA)"), ("id", idn.get(r, {}), "inverse (RNEA)")):
+            ours, rec, pin = figs.get("ftsmc"), figs.get("casadi_recursive"), figs.get("pinocchio_cxx")
+            q1, q2 = _ratio(ours, rec), _ratio(pin, ours)
+            o = ops.get(r, {}).get(kind, {})
+            L.append(f"| {r} | {label} | {_fmt(ours)} | {_fmt(rec)} | {_fmt(pin)} | "
+                     f"{'' if q1 is None else f'{q1:.2f}'} | {'' if q2 is None else f'{q2:.1f}'} | "
+                     f"{o.get('ftsmc', '–')} / {o.get('casadi_recursive', '–')} | {_checks(chk.get(r, {}).get(kind, {}))} |")
+    L += ["", "`derive-all --urdf FILE --name ROBOT` with every controller, into a temporary folder "
+          "(wall time of the process, s): " + "; ".join(
+              f"{r} {d[r]['median']:.1f} ({d[r]['min']:.1f}–{d[r]['max']:.1f})" if measured(d.get(r))
+              else f"{r} {_fmt(d.get(r))}" for r in ROBOTS) + ".", ""]
+    missed = [s for k, v in g.items() if k in _robot_goal_keys() and v["met"] is False
+              for s in [_why(res, k, v)] if s]
+    if missed:
+        L += ["Goals missed (from this run):", "", *missed, ""]
+    return L
+
+
+def _robot_goal_keys() -> set[str]:
+    return {f"{k}_{r}_{s}" for r in ROBOTS for k, s in (("fd", "vs_recursive"), ("fd", "vs_pinocchio"),
+                                                        ("id", "vs_recursive"))} | {"derive_7dof_s"}

@@ -1,0 +1,212 @@
+"""Group 6 of ``ftsmc bench``: dynamics of the URDF robots (issue 9, SPEC §8), ns per call.
+
+Forward dynamics (``fd_ns.<robot>``): the generated ``<robot>_dynamics_forward`` (``ftsmc``),
+a recursive ABA in CasADi SX from the manifest's chain with derive-all's codegen options
+(``casadi_recursive``, :mod:`.spatial`) and Pinocchio's C++ ``aba`` (``pinocchio_cxx``,
+:mod:`.pinocchio_chain`). Inverse dynamics (``id_ns.<robot>``): the generated
+``<robot>_dynamics_inverse``, a CasADi SX RNEA and Pinocchio's ``rnea``. Every contender is checked
+against the others on random states (URDF inertias scaled per body) before it is timed: only the
+largest group that agrees pairwise is timed (NaN is a disagreement). ``derive_s.<robot>``
+is the wall time of ``derive-all --urdf FILE --name ROBOT`` with every controller.
+"""
+from __future__ import annotations
+
+import itertools
+import subprocess
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..build import BuildError, generated_dir, manifest
+from .derive_all import derive_cmd
+from .harness import CHECK_TOL, Modes, Skip, TimedC, codegen_c, interleaved, max_rel_err, not_measured, say, stats
+from .machine import version
+from . import spatial
+
+ROBOTS = ("ur5", "panda")
+CONTROLLERS_FLAG = ["--controllers"]        # derive-all: every controller for the --urdf model
+
+
+def model_entry(robot: str) -> dict:
+    """The manifest's entry of a URDF model (chain, gravity, urdf); Skip when absent."""
+    model = manifest().get("models", {}).get(robot)
+    if not model or "chain" not in model:
+        raise Skip(f"{robot} is not in generated/manifest.json with a chain (issue 9)")
+    return model
+
+
+def dynamics_entry(robot: str, kind: str) -> dict:
+    """The manifest entry of ``robot``'s function of ``kind`` (forward, inverse)."""
+    for name, e in manifest()["functions"].items():
+        if e.get("model") == robot and e.get("kind") == kind:
+            return e
+    raise Skip(f"no {kind} dynamics of {robot} in generated/manifest.json")
+
+
+def _port(entry: dict, name: str) -> dict:
+    return next(p for p in entry["inputs"] if p["name"] == name)
+
+
+def friction_index(entry: dict, chain: list[dict]) -> list[int]:
+    """Positions of (Fc.<joint>..., vs, Fv.<joint>...) in the forward function's p_friction."""
+    names = _port(entry, "p_friction")["entries"]
+    joints = [j["joint"] for j in chain]
+    want = [f"Fc.{j}" for j in joints] + ["vs"] + [f"Fv.{j}" for j in joints]
+    missing = [w for w in want if w not in names]
+    if missing:
+        raise Skip(f"p_friction entries {missing} not found")
+    return [names.index(w) for w in want]
+
+
+def urdf_path(model: dict) -> Path:
+    """The shipped URDF: ``model["urdf"]`` is relative to the ftsmc package (derive/..., generated/...)."""
+    first, _, rest = str(model["urdf"]).partition("/")
+    return Path(str(resources.files(f"ftsmc.{first}"))) / rest
+
+
+def defaults(entry: dict, port: str) -> np.ndarray:
+    d = _port(entry, port).get("defaults")
+    if d is None:
+        raise Skip(f"{entry['files']['double']['symbol']}: input {port} has no defaults")
+    return np.asarray(d, float)
+
+
+def cases(n: int, p_arm, p_fric, fidx, rng, k: int):
+    """k random (q, dq, x, p_arm, p_friction): inertial parameters scaled per body by 0.5..2
+    (stays physically consistent), friction positive with vs > 0."""
+    out = []
+    for _ in range(k):
+        scale = np.r_[np.repeat(rng.uniform(0.5, 2.0, n), spatial.PARAMS_PER_BODY), 1.0]
+        pf = np.array(p_fric, float)
+        pf[fidx[:n]] = rng.uniform(0.0, 0.5, n)
+        pf[fidx[n]] = rng.uniform(0.03, 0.1)
+        pf[fidx[n + 1:]] = rng.uniform(0.0, 0.3, n)
+        out.append([rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n),
+                    np.asarray(p_arm) * scale, pf])
+    return out
+
+
+def agreement(calls: dict, cases_: list) -> tuple[dict, list[str]]:
+    """Pairwise max relative errors ("a~b") and the contenders to time: the unique largest group
+    (at least two) that agree pairwise to CHECK_TOL; none when there is no such group."""
+    names, errs = list(calls), {}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            errs[f"{a}~{b}"] = max_rel_err(calls[a], calls[b], cases_)
+    agree = lambda a, b: errs.get(f"{a}~{b}", errs.get(f"{b}~{a}")) <= CHECK_TOL
+    for size in range(len(names), 1, -1):
+        groups = [g for g in itertools.combinations(names, size)
+                  if all(agree(a, b) for a, b in itertools.combinations(g, 2))]
+        if groups:
+            return errs, list(groups[0]) if len(groups) == 1 else []
+    return errs, []
+
+
+def _pinocchio(chain, gravity, p_arm, fidx, choice: str):
+    if choice == "off":
+        raise Skip("disabled (--pinocchio off)")
+    if choice == "python":
+        raise Skip("--pinocchio python: the robots' Pinocchio contender is C++ only")
+    if version("pin") is None:
+        raise Skip("pin not installed (pip install pin cmeel-eigen)")
+    from .pinocchio_chain import PinocchioChain
+    return PinocchioChain(chain, gravity, p_arm, fidx)
+
+
+def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
+    """(fd figures, id figures, checks, ops) of one robot."""
+    model = model_entry(robot)
+    chain, gravity = model["chain"], model.get("gravity", [0.0, 0.0, -1.0])
+    n = len(chain)
+    fe, ie = dynamics_entry(robot, "forward"), dynamics_entry(robot, "inverse")
+    fidx = friction_index(fe, chain)
+    p_arm, p_fric = defaults(fe, "p_arm"), defaults(fe, "p_friction")
+    check_cases = cases(n, p_arm, p_fric, fidx, np.random.default_rng(9), 50)
+    t_in = cases(n, p_arm, p_fric, fidx, np.random.default_rng(2024), 1)[0]
+    t_in[3] = p_arm                                               # timing: the URDF's own inertias
+    ops = {"fd": {"ftsmc": fe.get("n_instructions")}, "id": {"ftsmc": ie.get("n_instructions")}}
+
+    ours_f = TimedC(generated_dir() / fe["files"]["double"]["c"], fe["files"]["double"]["symbol"], [n])
+    ours_i = TimedC(generated_dir() / ie["files"]["double"]["c"], ie["files"]["double"]["symbol"], [n])
+    f_aba = spatial.aba(chain, gravity, f"bench_{robot}_aba", fidx)
+    f_rnea = spatial.rnea(chain, gravity, f"bench_{robot}_rnea")
+    ops["fd"]["casadi_recursive"], ops["id"]["casadi_recursive"] = int(f_aba.n_instructions()), int(f_rnea.n_instructions())
+    rec_f = TimedC(codegen_c(f_aba, work / "bench-src" / f_aba.name()), f_aba.name(), [n])
+    rec_i = TimedC(codegen_c(f_rnea, work / "bench-src" / f_rnea.name()), f_rnea.name(), [n])
+    fwd = {"ftsmc": lambda *a: ours_f(*a)[0], "casadi_recursive": lambda *a: rec_f(*a)[0]}
+    inv = {"ftsmc": lambda q, dq, x, p, pf: ours_i(q, dq, x, p)[0],
+           "casadi_recursive": lambda q, dq, x, p, pf: rec_i(q, dq, x, p)[0]}
+    samplers_f = {"ftsmc": lambda: ours_f.sampler(t_in, modes.sample_s),
+                  "casadi_recursive": lambda: rec_f.sampler(t_in, modes.sample_s)}
+    samplers_i = {"ftsmc": lambda: ours_i.sampler(t_in[:4], modes.sample_s),
+                  "casadi_recursive": lambda: rec_i.sampler(t_in[:4], modes.sample_s)}
+    fd, idn = {}, {}
+    try:
+        pins = {}
+
+        def pin_for(p):
+            key = tuple(np.round(p, 15))
+            if key not in pins:
+                pins.clear()
+                pins[key] = _pinocchio(chain, gravity, p, fidx, pin_choice)
+            return pins[key]
+        pin_for(p_arm)
+        fwd["pinocchio_cxx"] = lambda q, dq, x, p, pf: pin_for(p).forward(q, dq, x, pf)
+        inv["pinocchio_cxx"] = lambda q, dq, x, p, pf: pin_for(p).inverse(q, dq, x)
+        samplers_f["pinocchio_cxx"] = lambda: pin_for(p_arm).sampler("forward", [t_in[0], t_in[1], t_in[2], t_in[4]],
+                                                                     modes.sample_s)
+        samplers_i["pinocchio_cxx"] = lambda: pin_for(p_arm).sampler("inverse", t_in[:3], modes.sample_s)
+    except (Skip, BuildError, OSError, ValueError) as e:
+        fd["pinocchio_cxx"] = idn["pinocchio_cxx"] = not_measured(str(e).splitlines()[0])
+    checks = {}
+    for kind, calls, samplers, fig in (("fd", fwd, samplers_f, fd), ("id", inv, samplers_i, idn)):
+        say(f"{robot} {kind}: checking {', '.join(calls)} against each other ...")
+        errs, ok = agreement(calls, check_cases)
+        checks[kind] = errs
+        for name in calls:
+            if name not in ok:
+                worst = max(v for k, v in errs.items() if name in k.split("~"))
+                fig[name] = not_measured(f"disagrees with the other contenders (max rel. error {worst:.2e})")
+                say(f"WARNING: {robot} {kind} {name} disagrees with the others: {errs}")
+        timed_now = {k: samplers[k]() for k in calls if k in ok}
+        fig.update(interleaved(timed_now, modes.robot_repeats))
+    return fd, idn, checks, ops
+
+
+def bench_derive_robot(modes: Modes, robot: str, work: Path) -> dict:
+    """Wall time of ``derive-all --urdf FILE --name ROBOT --controllers --out TMP``."""
+    path = urdf_path(model_entry(robot))
+    samples = []
+    for rep in range(modes.derive_repeats):
+        out = work / f"derive-{robot}-{rep}"
+        cmd = derive_cmd() + ["--urdf", str(path), "--name", robot, *CONTROLLERS_FLAG, "--out", str(out), "--quiet"]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        samples.append(time.perf_counter() - t0)
+        if proc.returncode != 0:
+            raise RuntimeError(f"derive-all --urdf {path.name} failed: {proc.stderr.strip()[-300:]}")
+    say(f"derive-all --urdf {path.name}: {np.median(samples):.1f} s")
+    return stats(samples)
+
+
+def bench_robots(modes: Modes, pin_choice: str, work: Path) -> dict:
+    """fd_ns, id_ns, robot_check, robot_ops and derive_s entries per robot (not_measured with a
+    reason when a robot or a contender is not available)."""
+    res = {"fd_ns": {}, "id_ns": {}, "robot_check": {}, "robot_ops": {}, "derive_s": {}}
+    for robot in ROBOTS:
+        try:
+            fd, idn, chk, ops = bench_robot(modes, robot, pin_choice, work)
+        except (Skip, BuildError, OSError, ValueError, RuntimeError) as e:
+            why = not_measured(str(e).splitlines()[0])
+            fd = {k: why for k in ("ftsmc", "casadi_recursive", "pinocchio_cxx")}
+            idn = {k: why for k in ("ftsmc", "casadi_recursive", "pinocchio_cxx")}
+            chk, ops = {}, {}
+        res["fd_ns"][robot], res["id_ns"][robot] = fd, idn
+        res["robot_check"][robot], res["robot_ops"][robot] = chk, ops
+        try:
+            res["derive_s"][robot] = bench_derive_robot(modes, robot, work)
+        except (Skip, OSError, RuntimeError) as e:
+            res["derive_s"][robot] = not_measured(str(e).splitlines()[0])
+    return res
