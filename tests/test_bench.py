@@ -128,7 +128,7 @@ def test_quick_run_reports_every_key(tmp_path):
     md = tmp_path / "BENCHMARKS.md"
     proc = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "bench", "--quick", "--json",
                            "--md", str(md), "--pinocchio", "python", "--no-firmware"],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     res = json.loads(proc.stdout)
     assert _missing(res, QUICK_KEYS) == []

@@ -25,7 +25,8 @@ class Modes:
     def __init__(self, quick: bool):
         self.quick = quick
         self.repeats = 5 if quick else 15             # samples per C timing
-        self.robot_repeats = 5 if quick else 45       # the robots' C timings (short calls, noisy machine)
+        self.robot_repeats = 15 if quick else 150     # the robots' C timings: many short samples, so
+        self.robot_sample_s = 0.002                   # each contender sees the same spells of a busy machine
         self.sample_s = 0.004 if quick else 0.02      # wall time per C sample
         self.py_repeats = 3 if quick else 7           # samples per Python timing
         self.py_sample_s = 0.02 if quick else 0.1

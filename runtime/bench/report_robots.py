@@ -11,7 +11,9 @@ SEVEN_DOF = "panda"
 
 
 def _ratio(a, b) -> float | None:
-    return a["median"] / b["median"] if measured(a) and measured(b) else None
+    """Ratio of the fastest samples: on this shared 2-core machine the medians of one and the same
+    C function differ by up to 2x between runs (other jobs' spells), the minima by a few percent."""
+    return a["min"] / b["min"] if measured(a) and measured(b) else None
 
 
 def goals(res: dict, goal) -> None:
@@ -31,9 +33,10 @@ def goals(res: dict, goal) -> None:
 
 
 def _fmt(fig) -> str:
+    """Fastest sample first (the figure the ratios use), then median and max."""
     if not measured(fig):
         return (fig or not_measured("-")).get("not_measured", "not measured") if isinstance(fig, dict) else "–"
-    return f"{fig['median']:,.0f} ({fig['min']:,.0f}–{fig['max']:,.0f})"
+    return f"**{fig['min']:,.0f}** ({fig['median']:,.0f}, {fig['max']:,.0f})"
 
 
 def _checks(chk: dict) -> str:
@@ -42,24 +45,33 @@ def _checks(chk: dict) -> str:
 
 
 def _why(res: dict, key: str, g: dict) -> str | None:
-    """One sentence for a missed goal: by how much, and the measured operation counts behind it."""
-    r = key.split("_")[1] if not key.startswith("derive") else SEVEN_DOF
-    ops = res.get("robot_ops", {}).get(r, {})
+    """One sentence for a missed goal: by how much, and what the measurement shows behind it."""
+    r = SEVEN_DOF if key.startswith("derive") else key.split("_")[1]
     v, t = g["value"], g["target"]
-    if key.startswith("fd_") and key.endswith("recursive") or key.startswith("id_"):
-        kind, base = ("fd", "ABA") if key.startswith("fd_") else ("id", "RNEA")
-        o = ops.get(kind, {})
-        a, b = o.get("ftsmc"), o.get("casadi_recursive")
-        cause = (f"the generated C executes {a:,} CasADi instructions against {b:,} of the recursive {base} "
-                 f"({a / b:.2f}×)" if a and b else "instruction counts not available")
-        return (f"- {r}, {'forward' if kind == 'fd' else 'inverse'}: {v:.2f}× the CasADi {base}, {v / t:.2f}× the "
-                f"target ({t:g}×); {cause}.")
+    if key.startswith("derive"):
+        return f"- derive-all of the {r}: {v:.1f} s, {v - t:.1f} s ({v / t - 1:.0%}) over the {t:g} s target."
+    kind = key.split("_")[0]
+    figs = res.get("fd_ns" if kind == "fd" else "id_ns", {}).get(r, {})
+    ops = res.get("robot_ops", {}).get(r, {}).get(kind, {})
+    a, b = ops.get("ftsmc"), ops.get("casadi_recursive")
+    what = "forward" if kind == "fd" else "inverse"
     if key.endswith("pinocchio"):
-        return (f"- {r}, forward vs Pinocchio: {v:.1f}× faster than Pinocchio's C++ `aba`, short of {t:g}× by "
-                f"a factor {t / v:.2f}.")
-    if key == "derive_7dof_s":
-        return f"- derive-all of the {SEVEN_DOF}: {v:.1f} s, {v - t:.1f} s over the {t:g} s target."
-    return None
+        ours, pin = figs["ftsmc"]["min"], figs["pinocchio_cxx"]["min"]
+        return (f"- {r}, forward vs Pinocchio: {v:.1f}× faster than Pinocchio's C++ `aba` ({pin:,.0f} ns against "
+                f"{ours:,.0f} ns), short of {t:g}× by a factor {t / v:.2f}: the goal needs ≤ {pin / t:,.0f} ns "
+                f"per call, {ours / (pin / t):.2f}× less time than the generated code takes here.")
+    base = "ABA" if kind == "fd" else "RNEA"
+    med = (figs["ftsmc"]["median"] / figs["casadi_recursive"]["median"]
+           if measured(figs.get("ftsmc")) and measured(figs.get("casadi_recursive")) else None)
+    ops_s = (f"the generated C executes {a:,} CasADi instructions against {b:,} of the recursive {base} "
+             f"({a / b:.2f}×)" if a and b else "instruction counts not available")
+    if a and b and a / b > t:
+        cause = f"; {ops_s}, so its form does about as much arithmetic as the recursion or more"
+    else:
+        cause = f"; {ops_s}"
+    noise = "" if med is None else f" (ratio of the medians {med:.2f}×)"
+    return (f"- {r}, {what}: {v:.2f}× the CasADi {base}{noise}, {v / t - 1:.0%} over the target "
+            f"({t:g}×){cause}.")
 
 
 def section(res: dict) -> list[str]:
@@ -76,6 +88,10 @@ def section(res: dict) -> list[str]:
          "before `aba`). Timing at the URDF's inertias and a random state; before timing, every pair was "
          "compared on 50 random states with the URDF inertias scaled per body (max |Δ| / max(1, |x|), "
          "last column; a contender is timed only if it agrees with the others to 1e-10).", "",
+         "**Figures here are the fastest of many short samples** (bold; then the median and the slowest), "
+         "and the ratios and goals use them: C samples of 2 ms, round-robin over the contenders; on this "
+         "shared machine the median of one and the same C function moved by up to 2× between runs while "
+         "the minimum stayed within a few percent (noise only adds time).", "",
          "| robot | dynamics | ftsmc (ns) | CasADi recursive (ns) | Pinocchio C++ (ns) | ftsmc / recursive | "
          "Pinocchio / ftsmc | CasADi instructions ftsmc / recursive | check |",
          "|---|---|---:|---:|---:|---:|---:|---:|---|"]

@@ -14,7 +14,6 @@ from __future__ import annotations
 import itertools
 import subprocess
 import time
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -61,9 +60,11 @@ def friction_index(entry: dict, chain: list[dict]) -> list[int]:
 
 
 def urdf_path(model: dict) -> Path:
-    """The shipped URDF: ``model["urdf"]`` is relative to the ftsmc package (derive/..., generated/...)."""
-    first, _, rest = str(model["urdf"]).partition("/")
-    return Path(str(resources.files(f"ftsmc.{first}"))) / rest
+    """The shipped URDF: ``model["urdf"]`` is relative to generated/ (e.g. ``ur5/ur5.urdf``)."""
+    path = generated_dir() / str(model["urdf"])
+    if not path.is_file():
+        raise Skip(f"the URDF {model['urdf']!r} of the manifest is not in {generated_dir()}")
+    return path
 
 
 def defaults(entry: dict, port: str) -> np.ndarray:
@@ -138,10 +139,10 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
     fwd = {"ftsmc": lambda *a: ours_f(*a)[0], "casadi_recursive": lambda *a: rec_f(*a)[0]}
     inv = {"ftsmc": lambda q, dq, x, p, pf: ours_i(q, dq, x, p)[0],
            "casadi_recursive": lambda q, dq, x, p, pf: rec_i(q, dq, x, p)[0]}
-    samplers_f = {"ftsmc": lambda: ours_f.sampler(t_in, modes.sample_s),
-                  "casadi_recursive": lambda: rec_f.sampler(t_in, modes.sample_s)}
-    samplers_i = {"ftsmc": lambda: ours_i.sampler(t_in[:4], modes.sample_s),
-                  "casadi_recursive": lambda: rec_i.sampler(t_in[:4], modes.sample_s)}
+    samplers_f = {"ftsmc": lambda: ours_f.sampler(t_in, modes.robot_sample_s),
+                  "casadi_recursive": lambda: rec_f.sampler(t_in, modes.robot_sample_s)}
+    samplers_i = {"ftsmc": lambda: ours_i.sampler(t_in[:4], modes.robot_sample_s),
+                  "casadi_recursive": lambda: rec_i.sampler(t_in[:4], modes.robot_sample_s)}
     fd, idn = {}, {}
     try:
         pins = {}
@@ -156,8 +157,8 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
         fwd["pinocchio_cxx"] = lambda q, dq, x, p, pf: pin_for(p).forward(q, dq, x, pf)
         inv["pinocchio_cxx"] = lambda q, dq, x, p, pf: pin_for(p).inverse(q, dq, x)
         samplers_f["pinocchio_cxx"] = lambda: pin_for(p_arm).sampler("forward", [t_in[0], t_in[1], t_in[2], t_in[4]],
-                                                                     modes.sample_s)
-        samplers_i["pinocchio_cxx"] = lambda: pin_for(p_arm).sampler("inverse", t_in[:3], modes.sample_s)
+                                                                     modes.robot_sample_s)
+        samplers_i["pinocchio_cxx"] = lambda: pin_for(p_arm).sampler("inverse", t_in[:3], modes.robot_sample_s)
     except (Skip, BuildError, OSError, ValueError) as e:
         fd["pinocchio_cxx"] = idn["pinocchio_cxx"] = not_measured(str(e).splitlines()[0])
     checks = {}
