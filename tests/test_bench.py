@@ -175,9 +175,11 @@ def _robot(robot):
     entry = manifest()["models"].get(robot)
     if entry and "chain" in entry:
         full = pin.buildModelFromUrdf(str(bench.robots.urdf_path(entry)))
-        keep = {j["joint"] for j in entry["chain"]}
+        keep, q_lock = {j["joint"] for j in entry["chain"]}, pin.neutral(full)
+        for joint, value in entry.get("locked", {}).items():
+            q_lock[full.idx_qs[full.getJointId(joint)]] = value
         lock = [i for i in range(1, full.njoints) if full.names[i] not in keep]
-        model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        model = pin.buildReducedModel(full, lock, q_lock) if lock else full
         assert [model.names[i] for i in range(1, model.njoints)] == [j["joint"] for j in entry["chain"]]
         chain, gravity = entry["chain"], entry["gravity"]
     else:

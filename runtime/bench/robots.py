@@ -177,12 +177,17 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
 
 
 def bench_derive_robot(modes: Modes, robot: str, work: Path) -> dict:
-    """Wall time of ``derive-all --urdf FILE --name ROBOT --controllers --out TMP``."""
-    path = urdf_path(model_entry(robot))
+    """Wall time of ``derive-all --urdf FILE --name ROBOT [--tip LINK] [--lock JOINT=VALUE ...]
+    --controllers --out TMP``, tip and locked joints as the manifest records them."""
+    model = model_entry(robot)
+    path = urdf_path(model)
+    chain_flags = (["--tip", model["tip"]] if model.get("tip") else []) + \
+        [a for joint, value in model.get("locked", {}).items() for a in ("--lock", f"{joint}={value!r}")]
     samples = []
     for rep in range(modes.derive_repeats):
         out = work / f"derive-{robot}-{rep}"
-        cmd = derive_cmd() + ["--urdf", str(path), "--name", robot, *CONTROLLERS_FLAG, "--out", str(out), "--quiet"]
+        cmd = derive_cmd() + ["--urdf", str(path), "--name", robot, *chain_flags, *CONTROLLERS_FLAG,
+                              "--out", str(out), "--quiet"]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)
         samples.append(time.perf_counter() - t0)
