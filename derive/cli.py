@@ -13,6 +13,7 @@ from .dynamics import ArmModel, ModelError, planar_arm
 from .functions import controller_specs, dynamics_specs
 
 DEFAULT_ARMS = ("2:pm:ctrl", "3:dm")
+MAX_LINKS = 8       # derive-all --arm bound: time grows ~2-4x per link (6:dm 8 s, 8:dm 198 s on the 2-core CI machine)
 
 
 class UsageError(ValueError):
@@ -33,6 +34,8 @@ def _parse_arm(text: str) -> tuple[int, bool, bool]:
         n = int(parts[0])
     except ValueError:
         raise UsageError(f"--arm: n_links must be an integer (got {parts[0]!r})") from None
+    if n > MAX_LINKS:
+        raise UsageError(f"--arm: n_links must be <= {MAX_LINKS} (derive-all.MAX_LINKS; got {n})")
     return n, parts[1] == "pm", len(parts) == 3
 
 
@@ -97,18 +100,20 @@ def _managed(out: Path, models: list[str]) -> set[str]:
 
 
 def write(files: dict[str, bytes], out: Path) -> list[str]:
-    """Write ``files`` under ``out``, removing stale files in the model folders; returns changed paths."""
+    """Write ``files`` under ``out`` (each atomically, the manifest last), removing stale files in
+    the model folders; returns changed paths."""
+    from ftsmc.runtime.files import Outputs
     models = sorted({p.split("/")[0] for p in files if "/" in p})
     changed = []
-    for rel in sorted(_managed(out, models) - set(files)):
-        (out / rel).unlink()
-        changed.append(rel)
-    for rel, data in sorted(files.items()):
-        path = out / rel
-        if not path.exists() or path.read_bytes() != data:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
+    with Outputs() as made:
+        for rel in sorted(_managed(out, models) - set(files)):
+            (out / rel).unlink()
             changed.append(rel)
+        for rel, data in sorted(files.items(), key=lambda kv: (kv[0] == "manifest.json", kv[0])):
+            path = out / rel
+            if not path.exists() or path.read_bytes() != data:
+                made.write(path, data)
+                changed.append(rel)
     return changed
 
 
@@ -121,15 +126,26 @@ def stale(files: dict[str, bytes], out: Path) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="derive-all", description=__doc__)
-    ap.add_argument("--out", type=Path, default=None, help="output folder (default: the package's generated/)")
+    ap.add_argument("--out", default=None,
+                    help="output folder (default: the package's generated/, only for the default model set)")
     ap.add_argument("--check", action="store_true", help="regenerate in memory; exit 1 naming each stale file")
     ap.add_argument("--arm", action="append", metavar="N:pm|N:dm[:ctrl]",
                     help=f"arms to generate (repeatable; default {' '.join(DEFAULT_ARMS)}); :ctrl adds every controller")
     ap.add_argument("--scenario", type=Path, default=None, help="validate this scenario's gains (default: SPEC §5)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
+    from ftsmc.runtime.errors import OneLineParser, guarded
+    ap.__class__ = OneLineParser
+    return guarded("derive-all", _main, ap, argv)
+
+
+def _main(ap, argv) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    out = args.out or _generated_dir()
+    from ftsmc.runtime.files import out_dir
+    if args.out is None and not args.check and args.arm and sorted(args.arm) != sorted(DEFAULT_ARMS):
+        raise UsageError(f"--arm {' '.join(args.arm)} is not the default model set ({' '.join(DEFAULT_ARMS)}): "
+                         "writing it into the package's generated/ would remove the other models' files; pass --out DIR")
+    out = out_dir(args.out) if args.out is not None else _generated_dir()
     try:
         from ftsmc.runtime import scenario
         arms = []

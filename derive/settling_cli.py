@@ -252,12 +252,13 @@ def _run_design(args) -> str:
 
 def main(argv=None) -> int:
     """Entry point of the ``settling-time`` console script; returns 0, or exits 2 on bad input."""
+    from ftsmc.runtime.errors import expected, one_line
     try:
         args = _parser().parse_args(argv)
         run = {"lemma1": _run_lemma1, "lemma2": _run_lemma2, "design": _run_design}[args.command]
         text = run(args)
-    except (_UsageError, ValueError, ArithmeticError, OSError) as exc:
-        message = " ".join(str(exc).split()) or type(exc).__name__
+    except (_UsageError, *expected()) as exc:
+        message = one_line(exc)
         print(f"{PROG}: error: {message}", file=sys.stderr)
         sys.exit(2)
     print(text)

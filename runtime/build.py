@@ -34,7 +34,33 @@ def manifest() -> dict:
     path = generated_dir() / "manifest.json"
     if not path.exists():
         raise BuildError(f"{path} is missing: run derive-all")
-    return json.loads(path.read_text())
+    try:
+        return json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError):
+        raise BuildError(f"{path} is not valid JSON (corrupt, e.g. an interrupted derive-all): run derive-all") from None
+
+
+def verified(rel: str, sha256: str) -> bytes:
+    """The bytes of generated/``rel``, refused in one line when they do not match the manifest."""
+    path = generated_dir() / rel
+    if not path.is_file():
+        raise BuildError(f"{path} is missing (listed in manifest.json): run derive-all")
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != sha256:
+        raise BuildError(f"{path} does not match its sha256 in manifest.json (stale or corrupt): run derive-all")
+    return data
+
+
+def verified_source(files: dict, key: str) -> str:
+    """C source (``key="c"``) or header (``"h"``) of one precision's manifest ``files`` entry, verified."""
+    return verified(files[key], files["sha256"][key]).decode()
+
+
+def check_sources(entry: dict, precision: str = "double") -> list[Path]:
+    """Verify a function's C and header against the manifest; returns [C path]."""
+    files = entry["files"][precision]
+    verified_source(files, "c"), verified_source(files, "h")
+    return [generated_dir() / files["c"]]
 
 
 def function_entry(name: str) -> dict:
@@ -48,7 +74,9 @@ def function_entry(name: str) -> dict:
 def load_function(name: str):
     """The serialized CasADi Function beside a generated function's C (once per process)."""
     import casadi as ca
-    return ca.Function.load(str(generated_dir() / function_entry(name)["files"]["casadi"]["path"]))
+    f = function_entry(name)["files"]["casadi"]
+    verified(f["path"], f["sha256"])
+    return ca.Function.load(str(generated_dir() / f["path"]))
 
 
 def compiler() -> str:
@@ -86,6 +114,18 @@ def build_shared(sources: list[Path], include_dirs: list[Path] = (), extra_flags
     return out
 
 
+def open_shared(sources: list[Path], include_dirs: list[Path] = (), extra_flags: tuple = (),
+                tag: str = "lib") -> ctypes.CDLL:
+    """:func:`build_shared` and load it; a cached library that fails to load (truncated, from
+    another machine) is removed and rebuilt once."""
+    path = build_shared(sources, include_dirs, extra_flags, tag)
+    try:
+        return ctypes.CDLL(str(path))
+    except OSError:
+        path.unlink(missing_ok=True)
+        return ctypes.CDLL(str(build_shared(sources, include_dirs, extra_flags, tag)))
+
+
 class CFunction:
     """A generated function called through ctypes: inputs and outputs as NumPy arrays."""
 
@@ -95,7 +135,7 @@ class CFunction:
         self.name, self.symbol, self.entry = name, files["symbol"], entry
         self.ctype = ctypes.c_double if precision == "double" else ctypes.c_float
         self.dtype = np.float64 if precision == "double" else np.float32
-        lib = ctypes.CDLL(str(build_shared([generated_dir() / files["c"]], tag=self.symbol)))
+        lib = open_shared(check_sources(entry, precision), tag=self.symbol)
         self._f = getattr(lib, self.symbol)
         ptr = ctypes.POINTER(self.ctype)
         self._f.argtypes = [ctypes.POINTER(ptr), ctypes.POINTER(ptr), ctypes.POINTER(ctypes.c_int), ptr,

@@ -1,7 +1,6 @@
 """``ftsmc``: simulate, compare, export firmware and benchmark the generated C."""
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
 
@@ -19,7 +18,8 @@ class CLIError(Exception):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="ftsmc", description=__doc__)
+    from .errors import OneLineParser, guarded
+    ap = OneLineParser(prog="ftsmc", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     modules = {}
     for name in dict.fromkeys(_COMMANDS.values()):
@@ -34,17 +34,14 @@ def main(argv=None) -> int:
         if mod not in modules:
             p = sub.add_parser(cmd, help="(not yet available)")
             p.set_defaults(_not_yet=cmd)
-    args = ap.parse_args(argv)
+    rc = guarded("ftsmc", lambda: setattr(main, "_args", ap.parse_args(argv)))
+    if rc:
+        return rc
+    args = main._args
     if getattr(args, "_not_yet", None):
         print(f"ftsmc: error: '{args._not_yet}' is not built yet", file=sys.stderr)
         return 2
-    from .build import BuildError
-    from .simulate import SimulationError
-    try:
-        return int(args.run(args) or 0)
-    except (CLIError, ValueError, OSError, BuildError, SimulationError) as e:
-        print(f"ftsmc {args.command}: error: {e}", file=sys.stderr)
-        return 2
+    return guarded(f"ftsmc {args.command}", args.run, args)
 
 
 if __name__ == "__main__":

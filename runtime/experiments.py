@@ -1,27 +1,33 @@
 """``ftsmc simulate`` and ``ftsmc compare``: the paper's Section IV runs, written to a folder.
 
-Runs log every sample (metrics need the full rate, e.g. the chattering of sign laws);
-trajectory.csv keeps every ``log_every``-th row of it.
+Runs log every sample (metrics need the full rate, e.g. the chattering of sign laws) unless that
+log would exceed FULL_RATE_LOG_BYTES; then they log, and compute metrics from, every
+``log_every``-th sample. trajectory.csv keeps every ``log_every``-th row. Outputs appear only
+when the run succeeds (staged, then renamed into --out; see runtime.files).
 """
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from . import metrics, scenario
+from . import files, metrics, scenario
 from .simulate import CONTROLLER_IDS, Trajectory, simulate
+
+MARKER = ".ftsmc-run"             # lists the files a run wrote into --out (runtime.files)
+FULL_RATE_LOG_BYTES = 2**28       # above this, metrics use the log_every-decimated log
 
 
 def _add_common(p):
     p.add_argument("--scenario", type=Path, default=None, help="TOML file merged over the default (SPEC §5)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one field, e.g. --set gains.kap1=10 (repeatable)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", required=True, help="output folder (new, empty, or a previous run's)")
+    p.add_argument("--force", action="store_true",
+                   help="write into a non-empty folder that no run wrote (only the run's own files are replaced)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 
@@ -42,10 +48,20 @@ def _load(args) -> dict:
     return scen
 
 
+def _full_rate(scen: dict) -> bool:
+    n_steps = scen["horizon"] / scen["h"]
+    return n_steps * (1 + 8 * scenario.n_joints(scen)) * 8 <= FULL_RATE_LOG_BYTES
+
+
 def _run(scen: dict, controller: str, case: int) -> tuple[Trajectory, dict]:
-    full = dict(scen, log_every=1)
-    traj = simulate(full, controller, case)
+    """One run and its metrics; the returned trajectory is at the rate the metrics used."""
+    traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case)
     return traj, metrics.compute(traj, scen.get("settle_tol", 1e-3))
+
+
+def _every(traj: Trajectory, scen: dict) -> int:
+    """Decimation from the run's log to the scenario's log_every."""
+    return max(1, int(round(scen["h"] * scen["log_every"] / traj.dt)))
 
 
 def _decimate(traj: Trajectory, k: int) -> Trajectory:
@@ -56,6 +72,7 @@ def _decimate(traj: Trajectory, k: int) -> Trajectory:
 
 
 def write_csv(traj: Trajectory, path: Path) -> None:
+    """trajectory.csv (tau: the applied torque); ``path`` is a staging path (runtime.files)."""
     n = traj.q.shape[1]
     blocks = [("q", traj.q), ("dq", traj.dq), ("qd", traj.qd), ("tau", traj.tau), ("s", traj.s),
               ("D", traj.D), ("D_hat", traj.D_hat)] + ([("k3", traj.k3)] if traj.k3 is not None else [])
@@ -64,7 +81,7 @@ def write_csv(traj: Trajectory, path: Path) -> None:
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
-        w.writerows([[f"{v:.10g}" for v in row] for row in data])
+        w.writerows([f"{v:.10g}" for v in row] for row in data)       # streamed, row by row
 
 
 def _fmt(v) -> str:
@@ -86,26 +103,29 @@ def run_simulate(args) -> int:
     scen = _load(args)
     ncase = len(scen.get("cases", []))
     cases = list(range(1, ncase + 1)) if args.case == "all" else [_case(args.case, ncase)]
-    args.out.mkdir(parents=True, exist_ok=True)
+    stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc simulate"})
+    if not _full_rate(scen):
+        print(f"note: long run: metrics from every {scen['log_every']}-th sample (log_every)", flush=True)
     trajs, results = [], {}
-    for case in tqdm(cases, desc=f"simulate {args.controller}", unit="run", disable=len(cases) == 1):
-        traj, m = _run(scen, args.controller, case)
-        folder = args.out if len(cases) == 1 else args.out / f"case{case}"
-        folder.mkdir(parents=True, exist_ok=True)
-        write_csv(_decimate(traj, scen.get("log_every", 1)), folder / "trajectory.csv")
-        (folder / "metrics.json").write_text(json.dumps(m, indent=1) + "\n")
-        print_metrics(f"{args.controller}, case {case}:", m)
-        trajs.append(_decimate(traj, scen.get("log_every", 1)))
-        results[case] = m
-    if not args.no_figures:
-        figs = _figures("single_run_figures", trajs[0], args.out)
+    with stage:
+        for case in tqdm(cases, desc=f"simulate {args.controller}", unit="run", disable=len(cases) == 1):
+            traj, m = _run(scen, args.controller, case)
+            sub = "" if len(cases) == 1 else f"case{case}/"
+            kept = _decimate(traj, _every(traj, scen))
+            write_csv(kept, stage.path(sub + "trajectory.csv"))
+            stage.write(sub + "metrics.json", files.json_text(m))
+            print_metrics(f"{args.controller}, case {case}:", m)
+            trajs.append(kept)
+            results[case] = m
+        if not args.no_figures:
+            figs = _figures("single_run_figures", trajs[0], stage.root)
+            if len(cases) > 1:
+                labels = [f"case {c}: q0={scen['cases'][c - 1]['q0']}, dq0={scen['cases'][c - 1]['dq0']}" for c in cases]
+                figs += _figures("cases_figures", trajs, stage.root, labels, scen.get("settle_tol", 1e-3),
+                                 [results[c] for c in cases])
+            print(f"{len(figs)} figures in {stage.folder}")
         if len(cases) > 1:
-            labels = [f"case {c}: q0={scen['cases'][c - 1]['q0']}, dq0={scen['cases'][c - 1]['dq0']}" for c in cases]
-            figs += _figures("cases_figures", trajs, args.out, labels, scen.get("settle_tol", 1e-3),
-                             [results[c] for c in cases])
-        print(f"{len(figs)} figures in {args.out}")
-    if len(cases) > 1:
-        (args.out / "metrics.json").write_text(json.dumps({str(c): m for c, m in results.items()}, indent=1) + "\n")
+            stage.write("metrics.json", files.json_text({str(c): m for c, m in results.items()}))
     return 0
 
 
@@ -127,7 +147,7 @@ def comparison(scen: dict, progress: bool = True) -> tuple[dict, dict]:
     trajs: dict = {c: {} for c in CONTROLLER_IDS}
     for cid, case in tqdm(runs, desc="compare", unit="run", disable=not progress):
         traj, m = _run(scen, cid, case)
-        table[cid][case], trajs[cid][case] = m, _decimate(traj, scen.get("log_every", 1))
+        table[cid][case], trajs[cid][case] = m, _decimate(traj, _every(traj, scen))
     return table, trajs
 
 
@@ -148,27 +168,27 @@ def table_rows(table: dict, case: int) -> tuple[list[str], list[list]]:
 def run_compare(args) -> int:
     scen = _load(args)
     _case(str(args.case), len(scen.get("cases", [])))
-    args.out.mkdir(parents=True, exist_ok=True)
-    table, trajs = comparison(scen)
-    header, rows = table_rows(table, args.case)
-    with open(args.out / "table.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        w.writerows([[r[0]] + ["" if v is None else f"{v:.6g}" for v in r[1:]] for r in rows])
-    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
-    st = ["", "Settling time (s, max over joints) per case:", "",
-          "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " |",
-          "|---|" + "---|" * len(table["proposed"])]
-    for cid, per_case in table.items():
-        vals = [None if None in m["settling_time"] else max(m["settling_time"]) for _, m in sorted(per_case.items())]
-        st.append(f"| {cid} | " + " | ".join(_fmt(v) for v in vals) + " |")
-    (args.out / "table.md").write_text("\n".join(md + st) + "\n")
-    (args.out / "metrics.json").write_text(json.dumps({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()},
-                                                      indent=1) + "\n")
-    print("\n".join(md + st))
-    if not args.no_figures:
-        figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, args.out,
-                        scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})
-        print(f"{len(figs)} figures in {args.out}")
+    stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc compare"})
+    with stage:
+        table, trajs = comparison(scen)
+        header, rows = table_rows(table, args.case)
+        with open(stage.path("table.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows([[r[0]] + ["" if v is None else f"{v:.6g}" for v in r[1:]] for r in rows])
+        md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
+        st = ["", "Settling time (s, max over joints) per case:", "",
+              "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " |",
+              "|---|" + "---|" * len(table["proposed"])]
+        for cid, per_case in table.items():
+            vals = [None if None in m["settling_time"] else max(m["settling_time"]) for _, m in sorted(per_case.items())]
+            st.append(f"| {cid} | " + " | ".join(_fmt(v) for v in vals) + " |")
+        stage.write("table.md", "\n".join(md + st) + "\n")
+        stage.write("metrics.json", files.json_text({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()}))
+        print("\n".join(md + st))
+        if not args.no_figures:
+            figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
+                            scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})
+            print(f"{len(figs)} figures in {stage.folder}")
     return 0

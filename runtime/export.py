@@ -10,14 +10,14 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-import shutil
 from importlib import resources
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
-from . import scenario
-from .build import generated_dir, load_function, manifest
+from . import files, scenario
+from .build import generated_dir, load_function, manifest, verified_source
 from .ccode import FLOAT_SUFFIX, generate, specialize_powers, work_sizes
 from .simulate import check_conditions
 
@@ -104,13 +104,69 @@ def _wrap(items: list[str], macro: bool = True, indent: str = "    ", width: int
     return (" \\\n" if macro else "\n").join(lines)
 
 
+# --- checks -----------------------------------------------------------------------------------
+_FLOAT_MAX = float(np.finfo(np.float32).max)
+
+
+def check_precision(names: list[str], values: list[float], precision: str, what: str = "parameter") -> None:
+    """Refuse values that do not survive the bundle's precision: overflow to inf, or a non-zero
+    value that rounds to 0 (float); the caller re-checks the gain conditions on rounded values."""
+    if precision != "float":
+        return
+    for n, v in zip(names, values):
+        if math.isfinite(v) and abs(v) > _FLOAT_MAX:
+            raise ValueError(f"{what} {n} = {v:g} overflows float (largest finite {_FLOAT_MAX:.7g}); "
+                             f"use --precision double or a smaller value")
+        if v != 0 and float(np.float32(v)) == 0:
+            raise ValueError(f"{what} {n} = {v:g} rounds to 0 in float; use --precision double")
+
+
+def _c_expr(node, real) -> str:
+    """A manifest condition expression (names, numbers, + - * /) as C over ``p[FTSMC_P_<name>]``."""
+    import ast
+    ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+    if isinstance(node, ast.Expression):
+        return _c_expr(node.body, real)
+    if isinstance(node, ast.Name):
+        return f"p[FTSMC_P_{node.id}]"
+    if isinstance(node, ast.Constant):
+        return real(node.value)
+    if isinstance(node, ast.BinOp) and type(node.op) in ops:
+        return f"({_c_expr(node.left, real)} {ops[type(node.op)]} {_c_expr(node.right, real)})"
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        return f"(-{_c_expr(node.operand, real)})"
+    raise ValueError(f"unsupported condition {ast.dump(node)}")
+
+
+def init_checks(step_e: dict, physical: list[str], precision: str) -> str:
+    """C statements of ``check_params``: the physical conditions (> 0) and the manifest's gain
+    conditions, each setting ``*bad`` to the parameter's index and returning its code."""
+    import ast
+    real = lambda v: _c_real(v, precision)     # noqa: E731
+    lines = []
+    for n in physical:
+        lines.append(f"    if (!(p[FTSMC_P_{n}] > {real(0)})) {{ *bad = FTSMC_P_{n}; return FTSMC_INIT_ERR_PHYSICAL; }}")
+    for c in step_e.get("conditions", []):
+        tree = ast.parse(c["expr"], mode="eval")
+        first = next(n.id for n in ast.walk(tree) if isinstance(n, ast.Name))
+        e = _c_expr(tree, real)
+        cond = f"{e} > {real(c['low'])}" + ("" if c["high"] is None else f" && {e} < {real(c['high'])}")
+        lines.append(f"    if (!({cond})) {{ *bad = FTSMC_P_{first}; return FTSMC_INIT_ERR_GAIN; }}  /* {c['expr']} */")
+    return "\n".join(lines)
+
+
 # --- the bundle ------------------------------------------------------------------------------
+MARKER = ".ftsmc-bundle"
+
+
 def export_bundle(out: str | Path, controller: str = "proposed", precision: str = "float",
                   bake_params: bool = False, scenario_path: str | Path | None = None,
-                  progress=None) -> Path:
+                  progress=None, overrides: list[str] = (), force: bool = False) -> Path:
     """Write the bundle for ``controller`` into ``out``; returns the folder.
 
-    Raises ValueError (one line, naming the option) on bad input.
+    ``out`` must be empty, missing, or a previous bundle (marker file ``.ftsmc-bundle``) unless
+    ``force``; only the bundle's own files are replaced, each atomically, after everything has
+    been rendered and checked. Raises ValueError (one line, naming the option) on bad input.
     """
     say = progress or (lambda msg: None)
     man = manifest()
@@ -119,10 +175,10 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         raise ValueError(f"--controller must be one of {', '.join(ids)} (got {controller!r})")
     if precision not in PRECISIONS:
         raise ValueError(f"--precision must be float or double (got {precision!r})")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a directory")
-    scen = scenario.load(scenario_path)
+    stage = files.Staged(out, MARKER, force, {"generator": "ftsmc export", "controller": controller,
+                                              "precision": precision, "baked": bake_params})
+    out = stage.folder
+    scen = scenario.load(scenario_path, overrides)
     if scen.get("model", MODEL) != MODEL:
         raise ValueError(f"--scenario: model must be {MODEL} (the only model with generated controllers; got {scen['model']!r})")
     values = scenario.controller_values(scen, controller)
@@ -130,41 +186,41 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     step_e, init_e = funcs[f"{MODEL}_{controller}_step"], funcs[f"{MODEL}_{controller}_init"]
     p = param_vector(step_e, values)
     check_conditions(step_e, values)          # e.g. 1 < b < 2: refuse to export a broken design
-    for name in man["models"][MODEL]["arm_params"]:
-        if values[name] <= 0:
+    physical = list(man["models"][MODEL]["arm_params"]) + ["h"]
+    for name in physical:
+        if not values[name] > 0:
             raise ValueError(f"--scenario: nominal {name} must be > 0 (got {values[name]:g})")
-    if not values["h"] > 0:
-        raise ValueError(f"--scenario: h must be > 0 (got {values['h']:g})")
     nq = port(step_e, "q")["shape"][0]
     tau_max = scenario.tau_max(scen, nq)
+    p_names = port(step_e, "p")["entries"]
+    check_precision(p_names, p, precision)
+    check_precision([f"limits.tau_max[{i}]" for i in range(nq)], tau_max, precision, "limit")
+    if precision == "float":                  # the conditions must also hold after rounding
+        check_conditions(step_e, {n: float(np.float32(v)) for n, v in zip(p_names, p)})
 
-    for sub in ("include", "src", "example", "board"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    for old in (out / "src").glob("*"):          # a previous export of another configuration
-        if old.suffix in (".c", ".h"):
-            old.unlink()
     gen = generated_dir()
+    bundle: dict[str, str] = {}
     symbols, sizes, provenance = {}, {}, []
     for kind, e in (("step", step_e), ("init", init_e)):
         if bake_params:
             say(f"baking {e['files']['double']['symbol']} ({precision}) with CasADi ...")
             sym, c, h = bake(e, p, precision)
-            (out / "src" / f"{sym}.c").write_text(c)
-            (out / "src" / f"{sym}.h").write_text(h)
+            bundle[f"src/{sym}.c"], bundle[f"src/{sym}.h"] = c, h
             provenance.append(f"| `src/{sym}.c` | baked by `ftsmc export --bake` from `generated/{e['files']['casadi']['path']}` |")
         else:
-            files = e["files"][precision]
-            sym, h = files["symbol"], (gen / files["h"]).read_text()
+            f = e["files"][precision]
+            sym = f["symbol"]
             for key in ("c", "h"):
-                shutil.copyfile(gen / files[key], out / "src" / Path(files[key]).name)
-            provenance.append(f"| `src/{Path(files['c']).name}` | copied from `generated/{files['c']}` (sha256 {files['sha256']['c'][:16]}…) |")
+                bundle[f"src/{Path(f[key]).name}"] = verified_source(f, key)
+            h = bundle[f"src/{Path(f['h']).name}"]
+            provenance.append(f"| `src/{Path(f['c']).name}` | copied from `generated/{f['c']}` (sha256 {f['sha256']['c'][:16]}…) |")
         symbols[kind] = sym
         sizes[kind] = work_sizes(h, sym)
 
     x_names = port(step_e, "x")["entries"]
-    p_names = port(step_e, "p")["entries"]
     real = "float" if precision == "float" else "double"
     sz = {k: max(1, sizes["step"][k], sizes["init"][k]) for k in ("ARG", "RES", "IW", "W")}
+    tau_max_c = ", ".join("INFINITY" if math.isinf(v) else _c_real(v, precision) for v in tau_max)
     vals = {
         "CONTROLLER": controller, "MODEL": MODEL, "PRECISION": precision, "REAL": real,
         "IS_FLOAT": int(precision == "float"), "BAKED": int(bake_params),
@@ -179,8 +235,9 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         "STEP": symbols["step"], "INIT": symbols["init"],
         "PARAM_ARG": "" if bake_params else "\n    c->arg[6] = c->params;",
         "TAU_MAX_ARG": 6 if bake_params else 7,
-        "TAU_MAX": ", ".join("INFINITY" if math.isinf(v) else _c_real(v, precision) for v in tau_max),
+        "TAU_MAX": tau_max_c,
         "INIT_PARAM_ARG": "" if bake_params else "\n    c->arg[2] = c->params;",
+        "INIT_CHECKS": init_checks(step_e, physical, precision),
         "CASADI": man.get("versions", {}).get("casadi", "?"),
         "PARAMS_TABLE": "\n".join(f"| {i} | `{n}` | {v!r} |" for i, (n, v) in enumerate(zip(p_names, p))),
         "PROVENANCE": "\n".join(provenance),
@@ -188,14 +245,20 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
                       "or FTSMC_DEFAULT_PARAMS); retuning needs a new export."
                       if bake_params else
                       "Parameters are **runtime inputs**: pass your own array to `ftsmc_init` to retune "
-                      "without regenerating."),
+                      "without regenerating; `ftsmc_init` refuses values that violate a condition."),
     }
-    (out / "include" / "ftsmc.h").write_text(render(template("ftsmc.h.in"), vals))
-    (out / "src" / "ftsmc.c").write_text(render(template("ftsmc.c.in"), vals))
-    (out / "README.md").write_text(render(template("README.md.in"), vals))
+    bundle["include/ftsmc.h"] = render(template("ftsmc.h.in"), vals)
+    bundle["src/ftsmc.c"] = render(template("ftsmc.c.in"), vals)
+    bundle["README.md"] = render(template("README.md.in"), vals)
     for name, rel in _STATIC.items():
-        (out / rel).write_text(template(name))
-    say(f"wrote {out}/ ({controller}, {precision}, {'baked' if bake_params else 'runtime'} parameters)")
+        bundle[rel] = template(name)
+    with stage:
+        for rel, data in bundle.items():
+            stage.write(rel, data)
+    say(f"wrote {out}/ ({controller}, {precision}, {'baked' if bake_params else 'runtime'} parameters, "
+        f"tau_max = [{tau_max_c}])")
+    if all(math.isinf(v) for v in tau_max):
+        say("note: no actuator limit set (FTSMC_TAU_MAX = INFINITY); set one with --set \"limits.tau_max=[..]\"")
     return out
 
 
@@ -215,11 +278,16 @@ def register(subparsers) -> None:
     ap.add_argument("--precision", default="float", help="float (default; single-precision FPU) or double")
     ap.add_argument("--bake", action="store_true", help="fold the scenario's parameters into the code")
     ap.add_argument("--scenario", default=None, help="scenario TOML merged over the default (SPEC §5)")
-    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override one scenario field: gains, nominal parameters, h, limits "
+                         "(e.g. --set \"limits.tau_max=[50.0, 50.0]\"; repeatable)")
+    ap.add_argument("--out", required=True, help="output folder (empty, new, or a previous bundle)")
+    ap.add_argument("--force", action="store_true",
+                    help="write into a non-empty folder that is not an ftsmc bundle (only the bundle's files are replaced)")
     ap.set_defaults(run=run)
 
 
 def run(args) -> int:
     export_bundle(args.out, args.controller, args.precision, args.bake, args.scenario,
-                  progress=lambda msg: print(msg, flush=True))
+                  progress=lambda msg: print(msg, flush=True), overrides=args.set, force=args.force)
     return 0

@@ -15,6 +15,64 @@ class ScenarioError(ValueError):
     """A scenario field is missing, malformed or out of range (the message names it)."""
 
 
+# Every key a scenario may hold; anything else is an error with a "did you mean" (a mistyped gain
+# must never be silently ignored). Gain names and controller ids come from default.toml, which
+# lists every one; nominal/plant entries are checked against the model's manifest (simulate).
+TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
+            "disturbance", "reference", "gains", "controllers", "cases")
+SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos"),
+                "reference": ("offset", "freq", "sin", "cos")}
+CASE_KEYS = ("q0", "dq0")
+MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
+
+
+def unknown(key: str, where: str, known) -> ScenarioError:
+    """The error for an unknown ``key`` (full name ``where``), suggesting the closest known one."""
+    import difflib
+    close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.6)
+    hint = f"; did you mean {close[0]!r}?" if close else f" (known: {', '.join(sorted(known))})"
+    return ScenarioError(f"unknown scenario key {where!r}{hint}")
+
+
+def _default() -> dict:
+    return tomllib.loads(default_path().read_text())
+
+
+def gain_names() -> set[str]:
+    """Every gain name of every controller: [gains] and each [controllers.<id>] of default.toml."""
+    d = _default()
+    return set(d["gains"]) | {k for t in d["controllers"].values() for k in t}
+
+
+def controller_ids() -> set[str]:
+    return set(_default()["controllers"]) | {"proposed"}
+
+
+def _check_keys(scen: dict) -> None:
+    for key in scen:
+        if key not in TOP_KEYS:
+            raise unknown(key, key, TOP_KEYS)
+    for sec, known in SECTION_KEYS.items():
+        for key in scen.get(sec, {}) if isinstance(scen.get(sec), dict) else ():
+            if key not in known:
+                raise unknown(key, f"{sec}.{key}", known)
+    gains = gain_names()
+    for key in scen.get("gains", {}) if isinstance(scen.get("gains"), dict) else ():
+        if key not in gains:
+            raise unknown(key, f"gains.{key}", gains)
+    ids = controller_ids()
+    for cid, table in scen.get("controllers", {}).items() if isinstance(scen.get("controllers"), dict) else ():
+        if cid not in ids:
+            raise unknown(cid, f"controllers.{cid}", ids)
+        for key in table if isinstance(table, dict) else ():
+            if key not in gains:
+                raise unknown(key, f"controllers.{cid}.{key}", gains)
+    for k, case in enumerate(scen.get("cases", []) if isinstance(scen.get("cases"), list) else (), 1):
+        for key in case if isinstance(case, dict) else ():
+            if key not in CASE_KEYS:
+                raise unknown(key, f"cases[{k}].{key}", CASE_KEYS)
+
+
 def default_path():
     return resources.files("ftsmc.runtime") / "scenarios" / "default.toml"
 
@@ -38,12 +96,14 @@ def _parse_value(text: str):
 
 def load(path: str | Path | None = None, overrides: list[str] = ()) -> dict:
     """The default scenario, merged with the file at ``path`` and ``key.sub=value`` overrides."""
-    scen = tomllib.loads(default_path().read_text())
+    scen = _default()
     if path is not None:
         try:
             user = tomllib.loads(Path(path).read_text())
         except FileNotFoundError:
             raise ScenarioError(f"scenario file {path} does not exist") from None
+        except (IsADirectoryError, NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
+            raise ScenarioError(f"scenario file {path} cannot be read ({type(e).__name__})") from None
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
         scen = _merge(scen, user)
@@ -85,10 +145,14 @@ def _vector(value, where: str, n: int, low: float | None = None, strict: bool = 
 
 
 def validate(scen: dict) -> None:
-    """Types, shapes and signs of every field, each error naming the field and the condition.
-    (Gain conditions such as 1 < b < 2 are checked per controller from the manifest.)"""
+    """Known keys, types, shapes and signs of every field, each error naming the field and the
+    condition. (Gain conditions such as 1 < b < 2 are checked per controller from the manifest.)"""
+    _check_keys(scen)
     for key in ("h", "horizon", "settle_tol"):
         _number(scen.get(key), key, 0.0)
+    if scen["horizon"] / scen["h"] > MAX_STEPS:
+        raise ScenarioError(f"horizon / h = {scen['horizon'] / scen['h']:.3g} samples exceeds the limit of "
+                            f"{MAX_STEPS:.0e} (scenario.MAX_STEPS); shorten horizon or raise h")
     if isinstance(scen.get("log_every"), bool) or not isinstance(scen.get("log_every"), int) or scen["log_every"] < 1:
         raise ScenarioError(f"log_every must be an integer >= 1 (got {scen.get('log_every')!r})")
     nominal, plant = _table(scen, "nominal"), _table(scen, "plant")

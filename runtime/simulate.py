@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from . import scenario as scenario_mod
-from .build import BuildError, build_shared, function_entry, generated_dir, load_function, manifest
+from .build import BuildError, check_sources, function_entry, generated_dir, load_function, manifest, open_shared
 
+MAX_LOG_BYTES = 2**30      # one run's in-memory log
 CONTROLLER_IDS = ("proposed", "ftdo", "sto", "ndo", "nftsmc", "ftntsmc", "ntsmc")
 
 
@@ -132,17 +133,35 @@ def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     p_ctrl = _ordered(values, _port(step, "p")["entries"], f"controller {controller}")
     check_conditions(step, values)
     arm_names = fwd["inputs"][3]["entries"]
+    _known_entries(scen, "nominal", arm_names, model)
+    _known_entries(scen, "plant", arm_names + fwd["inputs"][4]["entries"], model)
     plant = scenario_mod.plant_values(scen)
     h, horizon = float(scen["h"]), float(scen["horizon"])       # types and signs: scenario.validate
     c = cases[case - 1]
     q0, dq0 = np.asarray(c["q0"], float), np.asarray(c["dq0"], float)
     if q0.shape != (nq,):
         raise scenario_mod.ScenarioError(f"model {model} has {nq} joints; the scenario has {q0.size}")
-    return Problem(model, controller, nq, int(round(horizon / h)), scen["log_every"], h, p_ctrl,
+    n_steps = int(round(horizon / h))
+    log_bytes = -(-n_steps // scen["log_every"]) * (1 + 8 * nq) * 8
+    if log_bytes > MAX_LOG_BYTES:
+        raise scenario_mod.ScenarioError(
+            f"the log would take {log_bytes / 2**30:.3g} GiB ({n_steps} samples, log_every = {scen['log_every']}), "
+            f"over the limit of {MAX_LOG_BYTES / 2**30:g} GiB (simulate.MAX_LOG_BYTES); raise log_every")
+    return Problem(model, controller, nq, n_steps, scen["log_every"], h, p_ctrl,
                    _ordered(values, arm_names, "nominal"), _ordered(plant, arm_names, "plant"),
                    _ordered(plant, fwd["inputs"][4]["entries"], "plant friction"), q0, dq0,
                    _sines(scen["reference"], nq, "reference"), _sines(scen["disturbance"], nq, "disturbance"),
                    np.asarray(scenario_mod.tau_max(scen, nq), float))
+
+
+def _known_entries(scen: dict, section: str, names: list[str], model: str) -> None:
+    """Every key of [nominal] / [plant] must name parameters of the model (m = [..] -> m1, m2, ...)."""
+    bases = {n.rstrip("0123456789") or n for n in names}
+    for key, value in scen[section].items():
+        expanded = [f"{key}{i + 1}" for i in range(len(value))] if isinstance(value, list) else [key]
+        if not all(e in names for e in expanded):
+            err = scenario_mod.unknown(key, f"{section}.{key}", bases)
+            raise scenario_mod.ScenarioError(f"{err} (model {model})")
 
 
 def _port(entry: dict, name: str) -> dict:
@@ -165,9 +184,8 @@ def _loop_lib(model: str, controller: str) -> ctypes.CDLL:
             "STEP": step, "FD": fwd, "STEP_H": f'"{step}.h"', "FD_H": f'"{fwd}.h"'}
     csrc = Path(str(resources.files("ftsmc.runtime") / "csrc"))
     gen = generated_dir()
-    sources = [csrc / "loop.c", gen / e_step["files"]["double"]["c"], gen / function_entry(fwd)["files"]["double"]["c"]]
-    lib = ctypes.CDLL(str(build_shared(sources, [gen / model], tuple(f"-D{k}={v}" for k, v in defs.items()),
-                                       tag=f"loop-{model}-{controller}")))
+    sources = [csrc / "loop.c"] + check_sources(e_step) + check_sources(function_entry(fwd))
+    lib = open_shared(sources, [gen / model], tuple(f"-D{k}={v}" for k, v in defs.items()), tag=f"loop-{model}-{controller}")
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     lib.ftsmc_closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [dp] * 8 + [
         ctypes.c_int, dp, ctypes.c_int, dp, dp]

@@ -41,7 +41,10 @@ int main(void)
     char buf[32];
     int i, j;
 
-    ftsmc_init(&ctrl, params, q, dq);
+    if (ftsmc_init(&ctrl, params, q, dq) != FTSMC_INIT_OK) {
+        board_puts("ftsmc_init refused the parameters or the initial state\n");
+        return 1;
+    }
     board_puts("ftsmc example: controller " FTSMC_CONTROLLER " (" FTSMC_MODEL ")\n");
     for (i = 0; i < 5; ++i) {
         if (ftsmc_step(&ctrl, q, dq, qd, dqd, ddqd, tau) != FTSMC_OK) {
