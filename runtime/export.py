@@ -161,12 +161,15 @@ MARKER = ".ftsmc-bundle"
 
 def export_bundle(out: str | Path, controller: str = "proposed", precision: str = "float",
                   bake_params: bool = False, scenario_path: str | Path | None = None,
-                  progress=None, overrides: list[str] = (), force: bool = False) -> Path:
+                  progress=None, overrides: list[str] = (), force: bool = False,
+                  require_limits: bool = False) -> Path:
     """Write the bundle for ``controller`` into ``out``; returns the folder.
 
     ``out`` must be empty, missing, or a previous bundle (marker file ``.ftsmc-bundle``) unless
     ``force``; only the bundle's own files are replaced, each atomically, after everything has
-    been rendered and checked. Raises ValueError (one line, naming the option) on bad input.
+    been rendered and checked. ``require_limits`` (the CLI): the scenario must set
+    ``limits.tau_max`` explicitly (``inf`` allowed), so that no bundle is written without a
+    decision on actuator limits. Raises ValueError (one line, naming the option) on bad input.
     """
     say = progress or (lambda msg: None)
     man = manifest()
@@ -181,6 +184,9 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     scen = scenario.load(scenario_path, overrides)
     if scen.get("model", MODEL) != MODEL:
         raise ValueError(f"--scenario: model must be {MODEL} (the only model with generated controllers; got {scen['model']!r})")
+    if require_limits and "tau_max" not in scen.get("limits", {}):
+        raise ValueError('limits.tau_max is not set: firmware needs actuator limits (N m per joint), e.g. '
+                         '--set "limits.tau_max=[50.0, 50.0]" (inf: no limit on that joint)')
     values = scenario.controller_values(scen, controller)
     funcs = man["functions"]
     step_e, init_e = funcs[f"{MODEL}_{controller}_step"], funcs[f"{MODEL}_{controller}_init"]
@@ -258,7 +264,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     say(f"wrote {out}/ ({controller}, {precision}, {'baked' if bake_params else 'runtime'} parameters, "
         f"tau_max = [{tau_max_c}])")
     if all(math.isinf(v) for v in tau_max):
-        say("note: no actuator limit set (FTSMC_TAU_MAX = INFINITY); set one with --set \"limits.tau_max=[..]\"")
+        say("note: no actuator limit (FTSMC_TAU_MAX = INFINITY): the step can command any torque")
     return out
 
 
@@ -289,5 +295,6 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     export_bundle(args.out, args.controller, args.precision, args.bake, args.scenario,
-                  progress=lambda msg: print(msg, flush=True), overrides=args.set, force=args.force)
+                  progress=lambda msg: print(msg, flush=True), overrides=args.set, force=args.force,
+                  require_limits=True)
     return 0

@@ -22,6 +22,9 @@ def ftsmc(*args, cwd=None):
     return _cmd("ftsmc.runtime.cli", *args, cwd=cwd)
 
 
+LIM = ["--set", "limits.tau_max=[50.0, 50.0]"]
+
+
 def _one_line(r, needle):
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
@@ -41,13 +44,13 @@ def test_export_refuses_a_foreign_folder_and_force_keeps_foreign_files(tmp_path)
     r = ftsmc("export", "--out", str(d))
     _one_line(r, "is not empty and has no .ftsmc-bundle")
     assert (d / "README.md").read_text() == "mine\n" and sorted(p.name for p in d.rglob("*")) == ["README.md", "my_app.c", "src"]
-    r = ftsmc("export", "--out", str(d), "--force")
+    r = ftsmc("export", "--out", str(d), "--force", *LIM)
     assert r.returncode == 0, r.stderr
     assert (d / "src" / "my_app.c").read_text() == "x\n"          # never listed, never touched
     owned = json.loads((d / ".ftsmc-bundle").read_text())["files"]
     assert "src/my_app.c" not in owned and "src/ftsmc.c" in owned
     # a re-export of another configuration replaces the bundle's own files only
-    r = ftsmc("export", "--out", str(d), "--controller", "ndo", "--precision", "double")
+    r = ftsmc("export", "--out", str(d), "--controller", "ndo", "--precision", "double", *LIM)
     assert r.returncode == 0, r.stderr
     names = {p.name for p in (d / "src").iterdir()}
     assert "arm2pm_ndo_step.c" in names and not any("proposed" in n for n in names) and "my_app.c" in names
@@ -87,7 +90,7 @@ def test_export_out_that_cannot_be_written_is_one_line(tmp_path):
     f.write_text("x")
     _one_line(ftsmc("export", "--out", str(f)), "exists and is not a folder")
     _one_line(ftsmc("export", "--out", str(f / "sub")), "is not a folder")
-    _one_line(ftsmc("export", "--out", "/proc/ftsmc-no/such"), "cannot write there")
+    _one_line(ftsmc("export", "--out", "/proc/ftsmc-no/such", *LIM), "cannot write there")
 
 
 def test_staged_failure_changes_nothing_and_removes_created_folders(tmp_path):
@@ -278,11 +281,11 @@ def test_metrics_json_writes_null_not_nan(tmp_path):
 @pytest.mark.parametrize("argv, needle", [
     (["ftsmc.runtime.cli", "simulate", "--bogus", "--out", "x"], "unrecognized arguments: --bogus"),
     (["ftsmc.runtime.cli"], "required"),
-    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.kap1=1e308"], "kap1 = 1e+308 overflows float"),
-    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.k3_min=1e-50"], "k3_min = 1e-50 rounds to 0 in float"),
-    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.b=1.9999999999"], "violates 1 < b < 2"),
+    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.kap1=1e308", *LIM], "kap1 = 1e+308 overflows float"),
+    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.k3_min=1e-50", *LIM], "k3_min = 1e-50 rounds to 0 in float"),
+    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.b=1.9999999999", *LIM], "violates 1 < b < 2"),
     (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "limits.tau_max=[1e39, 5.0]"], "overflows float"),
-    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.bogus=1"], "unknown scenario key 'gains.bogus'"),
+    (["ftsmc.runtime.cli", "export", "--out", "{tmp}/b", "--set", "gains.bogus=1", *LIM], "unknown scenario key 'gains.bogus'"),
     (["ftsmc.runtime.cli", "simulate", "--out", "{tmp}/o", "--set", "horizon=1e308"], "scenario.MAX_STEPS"),
     (["ftsmc.derive.settling_cli", "design", "--observed", "1", "--set", "h=0.5"], "not finite"),
     (["ftsmc.derive.settling_cli", "lemma1", "--bogus"], "the following arguments are required"),
@@ -291,6 +294,14 @@ def test_every_cli_error_is_one_line(tmp_path, argv, needle):
     r = _cmd(*[a.replace("{tmp}", str(tmp_path)) for a in argv])
     _one_line(r, needle)
     assert not (tmp_path / "b").exists() and not (tmp_path / "o").exists()
+
+
+def test_export_cli_requires_an_explicit_limit(tmp_path):
+    _one_line(ftsmc("export", "--out", str(tmp_path / "b")), "limits.tau_max is not set")
+    assert not (tmp_path / "b").exists()
+    r = ftsmc("export", "--out", str(tmp_path / "b"), "--set", "limits.tau_max=[inf, inf]")
+    assert r.returncode == 0 and "no actuator limit" in r.stdout, r.stderr
+    assert "#define FTSMC_TAU_MAX { INFINITY, INFINITY }" in (tmp_path / "b" / "include" / "ftsmc.h").read_text()
 
 
 def test_export_set_sets_gains_nominal_parameters_and_limits(tmp_path):
