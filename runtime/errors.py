@@ -48,3 +48,6 @@ def guarded(prog: str, fn, *args) -> int:
     except expected() as e:
         print(f"{prog}: error: {one_line(e)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted (outputs left as they were)", file=sys.stderr)
+        return 130

@@ -123,9 +123,11 @@ class Staged:
 
     def __enter__(self):
         parent = self.folder.absolute().parent
+        prefix = f".{self.folder.absolute().name}."
         try:
             self._made.mkdir(parent)
-            self.root = Path(tempfile.mkdtemp(prefix=f".{self.folder.absolute().name}.", suffix=".staging", dir=parent))
+            _remove_orphans(parent, prefix)
+            self.root = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}.", suffix=".staging", dir=parent))
         except OSError as e:
             self._made.__exit__(OSError, None, None)
             raise OutputError(f"--out {self.folder}: cannot write there ({e.strerror or type(e).__name__})") from None
@@ -160,6 +162,18 @@ class Staged:
             shutil.rmtree(self.root, ignore_errors=True)
             self._made.__exit__(exc_type, None, None)
         return False
+
+
+def _remove_orphans(parent: Path, prefix: str) -> None:
+    """Staging folders of runs that were killed (their process is gone): ours to remove."""
+    for d in parent.glob(f"{prefix}*.staging"):
+        try:
+            pid = int(d.name[len(prefix):].split(".")[0])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except (ValueError, PermissionError, OSError):
+            pass
 
 
 def json_text(obj) -> str:

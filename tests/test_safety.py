@@ -102,6 +102,25 @@ def test_staged_failure_changes_nothing_and_removes_created_folders(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_killed_run_leaves_the_previous_results_and_its_staging_is_cleaned(tmp_path):
+    out = tmp_path / "run"
+    assert ftsmc("simulate", "--out", str(out), "--no-figures", "--set", "horizon=0.2").returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = subprocess.Popen([sys.executable, "-m", "ftsmc.runtime.cli", "simulate", "--out", str(out), "--case", "all",
+                             "--no-figures", "--set", "horizon=100"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    import time
+    for _ in range(600):                                          # until it is staging outputs
+        if list(tmp_path.glob(".run.*.staging")):
+            break
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.kill()
+    proc.wait()
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before   # killed: nothing of it in --out
+    assert ftsmc("simulate", "--out", str(out), "--no-figures", "--set", "horizon=0.2").returncode == 0
+    assert not list(tmp_path.glob(".run.*.staging"))              # the orphan was removed
+
+
 def test_write_atomic_never_leaves_a_cut_file(tmp_path, monkeypatch):
     p = tmp_path / "f.txt"
     p.write_text("old")
