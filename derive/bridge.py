@@ -134,6 +134,8 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
         for k, s in enumerate(port.symbols):
             table[s] = v[k]
     tr = _Translator(table)
+    for s, e in spec.defs:
+        tr.memo[s] = tr(e)
 
     def solve(out: Solve) -> ca.SX:
         A, b = _matrix(tr, out.A), _matrix(tr, out.b)

@@ -9,11 +9,11 @@ from pathlib import Path
 from . import codegen
 from .conditions import GainError, check_all, positive
 from .controllers import CONTROLLER_IDS, controller
-from .dynamics import ArmModel, ModelError, planar_arm
 from .functions import controller_specs, dynamics_specs
+from .robots import MAX_LINKS, SHIPPED, ModelError, RobotModel, from_urdf, planar_arm, shipped
 
 DEFAULT_ARMS = ("2:pm:ctrl", "3:dm")
-MAX_LINKS = 8       # derive-all --arm bound: time grows ~2-4x per link (6:dm 8 s, 8:dm 198 s on the 2-core CI machine)
+DEFAULT_ROBOTS = tuple(SHIPPED)         # with every controller
 
 
 class UsageError(ValueError):
@@ -39,13 +39,13 @@ def _parse_arm(text: str) -> tuple[int, bool, bool]:
     return n, parts[1] == "pm", len(parts) == 3
 
 
-def validate_scenario(scen: dict, arms: list[tuple[ArmModel, bool]]) -> None:
+def validate_scenario(scen: dict, arms: list[tuple[RobotModel, bool]]) -> None:
     """Refuse to generate for a design whose gains or nominal model violate a condition."""
     from ftsmc.runtime import scenario
     for arm, with_ctrl in arms:
         if not with_ctrl:
             continue
-        if scenario.n_joints(scen) != arm.n:
+        if arm.source != "planar" or scenario.n_joints(scen) != arm.n:
             continue
         for cid in CONTROLLER_IDS:
             values = scenario.controller_values(scen, cid)
@@ -57,7 +57,7 @@ def validate_scenario(scen: dict, arms: list[tuple[ArmModel, bool]]) -> None:
         check_all(positive(*arm.params), scenario.plant_values(scen))
 
 
-def render_all(arms: list[tuple[ArmModel, bool]], progress=True) -> dict[str, bytes]:
+def render_all(arms: list[tuple[RobotModel, bool]], progress=True) -> dict[str, bytes]:
     """Every generated file (relative path -> bytes), manifest included."""
     jobs = []
     for arm, with_ctrl in arms:
@@ -74,20 +74,50 @@ def render_all(arms: list[tuple[ArmModel, bool]], progress=True) -> dict[str, by
     manifest = {"generator": "ftsmc derive-all", "note": "Generated. Do NOT modify by hand.",
                 "versions": codegen.versions(), "models": {}, "functions": {}}
     for arm, with_ctrl in arms:
-        manifest["models"][arm.name] = {
-            "n": arm.n, "point_mass": arm.point_mass, "controllers": list(CONTROLLER_IDS) if with_ctrl else [],
-            "arm_params": [s.name for s in arm.params], "friction_params": [s.name for s in arm.friction_params]}
+        manifest["models"][arm.name] = model_json(arm, with_ctrl)
+        files.update(arm.files)
     t0 = time.perf_counter()
     for i, (arm, spec, meta) in enumerate(jobs, 1):
         if progress:
             print(f"[{i:3d}/{len(jobs)}] {spec.name}", file=sys.stderr, flush=True)
-        entry, fs = codegen.render_function(spec, arm.name, meta)
+        entry, fs = codegen.render_function(spec, arm.name, meta, arm.defaults)
         manifest["functions"][spec.name] = entry
         files.update(fs)
     files["manifest.json"] = codegen.manifest_bytes(manifest)
     if progress:
         print(f"rendered {len(jobs)} functions in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return files
+
+
+def model_json(arm: RobotModel, with_ctrl: bool) -> dict:
+    """The manifest's description of one robot: joints, parameter entries with defaults, chain."""
+    return {"n": arm.n, "source": arm.source, "point_mass": arm.point_mass, "joints": list(arm.joints),
+            "controllers": list(CONTROLLER_IDS) if with_ctrl else [],
+            "arm_params": [s.name for s in arm.params], "friction_params": [s.name for s in arm.friction_params],
+            "defaults": {k: arm.defaults[k] for k in sorted(arm.defaults)},
+            **{k: v for k, v in arm.info.items() if k not in ("point_mass", "source")}}
+
+
+class _UrdfAction(argparse.Action):
+    """``--urdf FILE`` starts a robot; ``--name``, ``--tip``, ``--lock``, ``--controllers`` after it apply to it."""
+
+    def __call__(self, parser, ns, value, option=None):
+        robots = getattr(ns, "urdf", None) or []
+        if self.dest == "urdf":
+            robots.append({"path": Path(value), "name": None, "tip": None, "lock": {}, "ctrl": False})
+        elif not robots:
+            parser.error(f"{option} must follow an --urdf FILE it applies to")
+        elif self.dest == "lock":
+            joint, sep, val = value.partition("=")
+            try:
+                robots[-1]["lock"][joint] = float(val) if sep and joint else float("x")
+            except ValueError:
+                parser.error(f"--lock must look like JOINT=VALUE with a number (got {value!r})")
+        elif self.dest == "controllers":
+            robots[-1]["ctrl"] = True
+        else:
+            robots[-1][self.dest] = value
+        ns.urdf = robots
 
 
 def _managed(out: Path, models: list[str]) -> set[str]:
@@ -131,6 +161,12 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true", help="regenerate in memory; exit 1 naming each stale file")
     ap.add_argument("--arm", action="append", metavar="N:pm|N:dm[:ctrl]",
                     help=f"arms to generate (repeatable; default {' '.join(DEFAULT_ARMS)}); :ctrl adds every controller")
+    ap.add_argument("--urdf", action=_UrdfAction, metavar="FILE", help="a serial arm from a URDF (repeatable)")
+    ap.add_argument("--name", action=_UrdfAction, help="model name of the preceding --urdf (default: its robot name)")
+    ap.add_argument("--tip", action=_UrdfAction, metavar="LINK", help="tip link of the preceding --urdf's chain")
+    ap.add_argument("--lock", action=_UrdfAction, metavar="JOINT=VALUE",
+                    help="hold a joint of the preceding --urdf fixed at VALUE (repeatable)")
+    ap.add_argument("--controllers", action=_UrdfAction, nargs=0, help="add every controller to the preceding --urdf")
     ap.add_argument("--scenario", type=Path, default=None, help="validate this scenario's gains (default: SPEC §5)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     from ftsmc.runtime.errors import OneLineParser, guarded
@@ -142,16 +178,26 @@ def _main(ap, argv) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     from ftsmc.runtime.files import out_dir
-    if args.out is None and not args.check and args.arm and sorted(args.arm) != sorted(DEFAULT_ARMS):
-        raise UsageError(f"--arm {' '.join(args.arm)} is not the default model set ({' '.join(DEFAULT_ARMS)}): "
+    if args.out is None and not args.check and (args.urdf or args.arm):
+        asked = " ".join([f"--arm {a}" for a in args.arm or ()] + [f"--urdf {r['path']}" for r in args.urdf or ()])
+        raise UsageError(f"{asked} is not the default model set ({' '.join(DEFAULT_ARMS)} and {', '.join(DEFAULT_ROBOTS)}): "
                          "writing it into the package's generated/ would remove the other models' files; pass --out DIR")
     out = out_dir(args.out) if args.out is not None else _generated_dir()
     try:
         from ftsmc.runtime import scenario
         arms = []
-        for spec in args.arm or DEFAULT_ARMS:
+        default = not args.arm and not args.urdf
+        for spec in args.arm or (DEFAULT_ARMS if default else ()):
             n, pm, ctrl = _parse_arm(spec)
             arms.append((planar_arm(n, point_mass=pm), ctrl))
+        for r in args.urdf or ():
+            arms.append((from_urdf(r["path"], r["name"], r["tip"], r["lock"]), r["ctrl"]))
+        if default:
+            arms += [(shipped(name), True) for name in DEFAULT_ROBOTS]
+        names = [a.name for a, _ in arms]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise UsageError(f"model name {dup[0]} is given twice (use --name)")
         validate_scenario(scenario.load(args.scenario), arms)
     except (UsageError, ModelError, GainError, ValueError, KeyError) as e:
         msg = f"missing scenario field {e}" if isinstance(e, KeyError) else str(e)

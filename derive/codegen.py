@@ -23,10 +23,12 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _port_json(name: str, shape: tuple[int, int], entries: list[str] | None) -> dict:
+def _port_json(name: str, shape: tuple[int, int], entries: list[str] | None, defaults: dict | None = None) -> dict:
     d = {"name": name, "shape": list(shape)}
     if entries is not None:
         d["entries"] = entries
+        if defaults and any(e in defaults for e in entries):
+            d["defaults"] = [defaults.get(e) for e in entries]
     return d
 
 
@@ -34,12 +36,13 @@ def _condition_json(c: Condition) -> dict:
     return {"expr": sp.sstr(c.expr), "low": float(c.low), "high": None if c.high == sp.oo else float(c.high)}
 
 
-def render_function(spec: FunctionSpec, folder: str, meta: dict) -> tuple[dict, dict[str, bytes]]:
-    """Render one function; returns its manifest entry and {relative path: bytes}."""
+def render_function(spec: FunctionSpec, folder: str, meta: dict, defaults: dict | None = None) -> tuple[dict, dict[str, bytes]]:
+    """Render one function; returns its manifest entry and {relative path: bytes}. Input entries
+    named in ``defaults`` carry their default values (URDF robots)."""
     f = to_casadi(spec)
     files: dict[str, bytes] = {}
     entry = {"doc": spec.doc, **meta,
-             "inputs": [_port_json(p.name, (len(p.symbols), 1), p.entries) for p in spec.inputs],
+             "inputs": [_port_json(p.name, (len(p.symbols), 1), p.entries, defaults) for p in spec.inputs],
              "outputs": [_port_json(name, f.size_out(i), (spec.output_entries or {}).get(name))
                          for i, (name, _) in enumerate(spec.outputs)],
              "n_instructions": int(f.n_instructions()), "n_nodes": int(f.n_nodes()),

@@ -8,8 +8,10 @@ import sympy as sp
 
 from . import observers, reaching, surfaces
 from .conditions import Condition
-from .dynamics import ArmModel
-from .spec import FunctionSpec, Port, Solve
+from . import spatial
+from .program import Program, needed
+from .robots import RobotModel
+from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols
 
 
 @dataclass(frozen=True)
@@ -55,32 +57,28 @@ def controller(cid: str) -> Controller:
     return Controller(cid, surface(), law(), obs())
 
 
-def _joint_vec(name: str, n: int) -> tuple[sp.Symbol, ...]:
-    return tuple(sp.Symbol(f"{name}{i + 1}", real=True) for i in range(n))
-
-
 def state_symbols(ctrl: Controller, n: int) -> tuple[sp.Symbol, ...]:
     """Controller state entries, per state variable then per joint: z1_1, z1_2, z2_1, ..."""
     return tuple(sp.Symbol(f"{x.name}_{i + 1}", real=True) for x in ctrl.observer.state for i in range(n))
 
 
-def param_symbols(ctrl: Controller, arm: ArmModel) -> tuple[sp.Symbol, ...]:
+def param_symbols(ctrl: Controller, arm: RobotModel) -> tuple[sp.Symbol, ...]:
     """Step parameter vector: nominal arm, gains (surface, reaching, observer), then h (SPEC §7)."""
     return arm.params + ctrl.gains + (H,)
 
 
-def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSpec]:
+def step_spec(ctrl: Controller, arm: RobotModel) -> tuple[FunctionSpec, FunctionSpec]:
     """The discrete step and the initial state of ``ctrl`` on the nominal ``arm``.
 
     step(q, dq, qd, dqd, ddqd, x, p, tau_max) -> (tau, x_next, s, D_hat, tau_cmd):
-    tau_cmd = N0 u + B0 q' + G0, u = qd'' - D_hat + u_eq + u_r; the applied torque
-    tau = min(max(tau_cmd, -tau_max), tau_max) (SPEC §9; tau_max = +inf: no limit, IEEE-exact);
-    then one explicit Euler step of the observer with f0 = N0^-1 (tau - B0 q' - G0), then the
-    observer's lower bounds.
+    tau_cmd = N0 u + B0 q' + G0 (the nominal inverse dynamics at a = u, by Newton-Euler: O(n)),
+    u = qd'' - D_hat + u_eq + u_r; the applied torque tau = min(max(tau_cmd, -tau_max), tau_max)
+    (SPEC §9; tau_max = +inf: no limit, IEEE-exact); then one explicit Euler step of the observer
+    with f0 = N0^-1 (tau - B0 q' - G0), then the observer's lower bounds.
     """
     n = arm.n
     q, dq = arm.q, arm.dq
-    qd, dqd, ddqd = _joint_vec("qd", n), _joint_vec("dqd", n), _joint_vec("ddqd", n)
+    qd, dqd, ddqd = (joint_symbols(arm, k) for k in ("qd", "dqd", "ddqd"))
     x = state_symbols(ctrl, n)
     obs, surf, law = ctrl.observer, ctrl.surface, ctrl.reaching
     nx = len(obs.state)
@@ -93,10 +91,10 @@ def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSp
         d_i = obs.D_hat.subs(state[i]).subs(observers.DQ, dq[i])
         u_i = ddqd[i] - d_i + surf.u_eq.subs(e) + law.u_r.subs(reaching.S, s_i)
         s.append(s_i), D_hat.append(d_i), u.append(u_i)
-    u = sp.Matrix(u)
-    bias = arm.B * sp.Matrix(dq) + arm.G
-    tau_cmd = arm.N * u + bias
-    tau_max = _joint_vec("tau_max", n)
+    prog = Program(defs=arm.defs)
+    u = sp.Matrix(prog.vec(u))
+    tau_cmd = spatial.inverse_dynamics(prog, arm, u)
+    tau_max = joint_symbols(arm, "tau_max")
     tau = sp.Matrix([sp.Min(sp.Max(tau_cmd[i], -tau_max[i], evaluate=False), tau_max[i], evaluate=False)
                      for i in range(n)])
 
@@ -104,7 +102,7 @@ def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSp
     # Unsaturated it equals u up to rounding (a test); it is computed from tau rather than as
     # u + N0^-1 (tau - tau_cmd) so that it stays bounded by the limits however large the command
     # (one absurd reference or sensor sample cannot corrupt the observer state).
-    f0 = sp.Matrix(_joint_vec("f0_", n))
+    f0 = sp.Matrix(joint_symbols(arm, "f0_"))
     nxt = []
     for k, xs in enumerate(obs.state):
         for i in range(n):
@@ -115,21 +113,22 @@ def step_spec(ctrl: Controller, arm: ArmModel) -> tuple[FunctionSpec, FunctionSp
             nxt.append(v)
 
     p = param_symbols(ctrl, arm)
-    joint_inputs = (Port("q", q), Port("dq", dq), Port("qd", qd), Port("dqd", dqd), Port("ddqd", ddqd))
+    joint_inputs = tuple(joint_port(arm, k, v) for k, v in (("q", q), ("dq", dq), ("qd", qd), ("dqd", dqd), ("ddqd", ddqd)))
+    outs = (("tau", tau), ("x_next", sp.Matrix(nxt) if nxt else sp.zeros(0, 1)), ("s", sp.Matrix(s)),
+            ("D_hat", sp.Matrix(D_hat)), ("tau_cmd", tau_cmd))
+    solves = ((tuple(f0), Solve(arm.N, tau - arm.h, symmetric=True)),) if nxt else ()
+    mats = [m for _, m in outs] + [m for _, sv in solves for m in (sv.A, sv.b)]
     step = FunctionSpec(
         f"{arm.name}_{ctrl.id}_step",
         f"One sample of controller {ctrl.id} on {arm.name} (SPEC §5, §9): applied tau, next state, s, D_hat, "
         "commanded tau.",
-        joint_inputs + (Port("x", x), Port("p", p), Port("tau_max", tau_max)),
-        (("tau", tau), ("x_next", sp.Matrix(nxt) if nxt else sp.zeros(0, 1)), ("s", sp.Matrix(s)),
-         ("D_hat", sp.Matrix(D_hat)), ("tau_cmd", tau_cmd)),
-        {"x_next": [v.name for v in x]},
-        ((tuple(f0), Solve(arm.N, tau - bias, symmetric=True)),) if nxt else ())
+        joint_inputs + (Port("x", x), Port("p", p), joint_port(arm, "tau_max", tau_max)),
+        outs, {"x_next": [v.name for v in x]}, solves=solves, defs=needed(prog.defs, mats))
     x0 = [obs.init[k].subs(observers.DQ, dq[i]) for k in range(nx) for i in range(n)]
     init = FunctionSpec(
         f"{arm.name}_{ctrl.id}_init",
         f"Initial state of controller {ctrl.id} on {arm.name} from q(0), q'(0) (SPEC §5).",
-        (Port("q", q), Port("dq", dq), Port("p", p)),
+        (joint_port(arm, "q", q), joint_port(arm, "dq", dq), Port("p", p)),
         (("x0", sp.Matrix(x0) if x0 else sp.zeros(0, 1)),),
         {"x0": [v.name for v in x]})
     return step, init

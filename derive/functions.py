@@ -1,62 +1,101 @@
-"""What derive-all generates: per arm its dynamics functions, per controller its step and init."""
+"""What derive-all generates: per robot its dynamics functions, per controller its step and init."""
 from __future__ import annotations
 
 import sympy as sp
 
+from . import spatial
 from .controllers import CONTROLLER_IDS, controller, step_spec
-from .dynamics import ArmModel, absolute_angle_trig, coriolis_vector, planar_arm
-from .spec import FunctionSpec, Port, Solve
+from .dynamics import absolute_angle_trig
+from .program import Program, needed
+from .robots import RobotModel, planar_arm
+from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols
 
 
-def _ports(arm: ArmModel):
-    tau = Port("tau", tuple(sp.Symbol(f"tau{i + 1}", real=True) for i in range(arm.n)))
-    return (Port("q", arm.q), Port("dq", arm.dq), tau, Port("p_arm", arm.params),
-            Port("p_friction", arm.friction_params))
+def _ports(robot: RobotModel):
+    return (joint_port(robot, "q", robot.q), joint_port(robot, "dq", robot.dq),
+            joint_port(robot, "tau", joint_symbols(robot, "tau")), Port("p_arm", robot.params),
+            Port("p_friction", robot.friction_params))
 
 
-def forward_spec(arm: ArmModel, trig: str = "absolute", coriolis: str = "collected", solver: str = "ldl",
+def _spec(name, doc, inputs, outputs, defs=(), entries=None) -> FunctionSpec:
+    mats = [m for _, out in outputs for m in ((out.A, out.b) if isinstance(out, Solve) else (out,))]
+    return FunctionSpec(name, doc, inputs, outputs, entries, defs=needed(defs, mats))
+
+
+def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bias", solver: str = "ldl",
                  name: str | None = None) -> FunctionSpec:
-    """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F)`` in the form the C is generated from.
-
-    The defaults were chosen by ``ftsmc bench`` (BENCHMARKS.md, n = 6: about 1.9x faster than the
-    plain form): sin/cos of angle sums through the absolute angles (``trig="relative"`` keeps them),
-    B q' expanded and collected per trig term (``coriolis="product"`` multiplies B by q'), and an
-    LDL^T solve of the symmetric N (``solver="generic"``: CasADi's solve)."""
-    ports = _ports(arm)
-    h = coriolis_vector(arm) if coriolis == "collected" else arm.B * sp.Matrix(arm.dq)
-    rhs = sp.Matrix(ports[2].symbols) - h - arm.G - arm.F
-    both = arm.N.row_join(rhs)
+    """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F)``: an LDL^T solve (``solver="generic"``:
+    CasADi's) of the symmetric N against the bias h = B q' + G of the model (planar family: B q'
+    expanded per trig term; URDF: Newton–Euler; ``coriolis="product"`` multiplies B by q' instead).
+    ``trig="absolute"`` rewrites sin/cos of angle sums
+    through absolute angles where that lowers their count (planar family, chosen by ``ftsmc bench``)."""
+    ports = _ports(robot)
+    h = robot.h if coriolis == "bias" else robot.B * sp.Matrix(robot.dq) + robot.G
+    both = robot.N.row_join(sp.Matrix(ports[2].symbols) - h - robot.F)
     if trig == "absolute":
-        both = absolute_angle_trig(both, arm.q)         # one trig form for N and rhs
-    return FunctionSpec(name or f"{arm.name}_dynamics_forward",
-                        "Forward dynamics q'' = N^-1 (tau - B q' - G - F); tau is the total joint torque.",
-                        ports, (("ddq", Solve(both[:, :arm.n], both[:, arm.n:], symmetric=solver == "ldl")),))
+        both = absolute_angle_trig(both, robot.q)
+    return _spec(name or f"{robot.name}_dynamics_forward",
+                 "Forward dynamics q'' = N^-1 (tau - B q' - G - F); tau is the total joint torque.",
+                 ports, (("ddq", Solve(both[:, :robot.n], both[:, robot.n:], symmetric=solver == "ldl")),), robot.defs)
 
 
-def dynamics_specs(arm: ArmModel) -> list[FunctionSpec]:
-    """N, B, G, friction, energy and forward dynamics (:func:`forward_spec`)."""
-    q, dq, _, p, pf = _ports(arm)
-    name = arm.name
-    return [
-        FunctionSpec(f"{name}_dynamics_mass", "Mass matrix N(q) = d^2 T / dq'^2.", (q, p), (("N", arm.N),)),
-        FunctionSpec(f"{name}_dynamics_coriolis", "B(q, q') from Christoffel symbols of N.",
-                     (q, dq, p), (("B", arm.B),)),
-        FunctionSpec(f"{name}_dynamics_gravity", "G(q) = dV/dq.", (q, p), (("G", arm.G),)),
-        FunctionSpec(f"{name}_dynamics_friction", "F(q') = Fc tanh(q'/vs) + Fv q'.", (dq, pf), (("F", arm.F),)),
-        FunctionSpec(f"{name}_dynamics_energy", "Kinetic and potential energy T, V.",
-                     (q, dq, p), (("T", sp.Matrix([arm.T])), ("V", sp.Matrix([arm.V])))),
-        forward_spec(arm),
+def inverse_spec(robot: RobotModel) -> FunctionSpec:
+    q, dq, _, p, _ = _ports(robot)
+    a = joint_symbols(robot, "a")
+    prog = Program(defs=robot.defs)
+    tau = spatial.inverse_dynamics(prog, robot, a)
+    return _spec(f"{robot.name}_dynamics_inverse", "Inverse dynamics tau = N(q) a + B(q, q') q' + G(q) "
+                 "(recursive Newton-Euler, O(n)); friction not included.",
+                 (q, dq, joint_port(robot, "a", a), p), (("tau", tau),), prog.defs)
+
+
+def regressor_spec(robot: RobotModel) -> FunctionSpec:
+    """``Y(q, q', a)`` with ``N a + B q' + G = Y pi``, pi the inertial entries of p_arm (all but g)."""
+    q, dq, _, _, _ = _ports(robot)
+    a = joint_symbols(robot, "a")
+    prog = Program(defs=robot.defs)
+    kin = spatial.kinematics(prog, robot.chain, robot.q)
+    pi = [robot.params[10 * k:10 * k + 10] for k in range(robot.n)]
+    Y = spatial.regressor(prog, robot.chain, kin, robot.dq, list(a), pi)
+    g = robot.chain.g
+    return _spec(f"{robot.name}_dynamics_regressor", "Joint-torque regressor Y(q, q', a, g): N a + B q' + G = "
+                 "Y pi with pi the per-body inertial entries of p_arm in order (parameter identification).",
+                 (q, dq, joint_port(robot, "a", a), Port("g", (g,))), (("Y", Y),), prog.defs,
+                 {"Y": [s.name for s in robot.params[:-1]]})
+
+
+def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
+    """mass, coriolis, gravity, friction, energy, forward, inverse (and regressor where the
+    parameters enter linearly: URDF robots)."""
+    q, dq, _, p, pf = _ports(robot)
+    name, d = robot.name, robot.defs
+    out = [
+        _spec(f"{name}_dynamics_mass", "Mass matrix N(q) = d^2 T / dq'^2.", (q, p), (("N", robot.N),), d),
+        _spec(f"{name}_dynamics_coriolis", "B(q, q') from Christoffel symbols of N.", (q, dq, p), (("B", robot.B),), d),
+        _spec(f"{name}_dynamics_gravity", "G(q) = dV/dq.", (q, p), (("G", robot.G),), d),
+        _spec(f"{name}_dynamics_friction", "F(q') = Fc tanh(q'/vs) + Fv q'.", (dq, pf), (("F", robot.F),)),
+        _spec(f"{name}_dynamics_energy", "Kinetic and potential energy T, V.",
+              (q, dq, p), (("T", sp.Matrix([robot.T])), ("V", sp.Matrix([robot.V]))), d),
+        forward_spec(robot),
+        inverse_spec(robot),
     ]
-
-
-def controller_specs(arm: ArmModel, ids=CONTROLLER_IDS) -> list[FunctionSpec]:
-    """Step and init of every controller id on ``arm`` (nominal parameters are inputs)."""
-    out = []
-    for cid in ids:
-        out.extend(step_spec(controller(cid), arm))
+    if robot.source == "urdf":
+        out.append(regressor_spec(robot))
     return out
 
 
-def default_models() -> list[tuple[ArmModel, bool]]:
-    """(arm, with controllers): the paper's 2-link point-mass arm and a 3-link distributed-mass arm."""
-    return [(planar_arm(2, point_mass=True), True), (planar_arm(3, point_mass=False), False)]
+def controller_specs(robot: RobotModel, ids=CONTROLLER_IDS) -> list[FunctionSpec]:
+    """Step and init of every controller id on ``robot`` (nominal parameters are inputs)."""
+    out = []
+    for cid in ids:
+        out.extend(step_spec(controller(cid), robot))
+    return out
+
+
+def default_models() -> list[tuple[RobotModel, bool]]:
+    """(robot, with controllers): the paper's 2-link point-mass arm, a 3-link distributed-mass
+    arm, and the shipped UR5 and Franka Panda with every controller."""
+    from .robots import SHIPPED, shipped
+    return ([(planar_arm(2, point_mass=True), True), (planar_arm(3, point_mass=False), False)]
+            + [(shipped(name), True) for name in SHIPPED])
+

@@ -31,10 +31,11 @@ class Port:
 
     name: str
     symbols: tuple[sp.Symbol, ...]
+    labels: tuple[str, ...] | None = None       # entry names when they are not the symbols' (URDF joints)
 
     @property
     def entries(self) -> list[str]:
-        return [s.name for s in self.symbols]
+        return list(self.labels) if self.labels is not None else [s.name for s in self.symbols]
 
 
 @dataclass(frozen=True)
@@ -49,10 +50,17 @@ class FunctionSpec:
     # auxiliary columns: (symbols, Solve) pairs, in order; each binds its symbols to the solve's
     # entries, usable by later solves and by the outputs (one linear solve, never an inverse)
     solves: tuple[tuple[tuple[sp.Symbol, ...], Solve], ...] = ()
+    defs: tuple = ()                         # intermediates (symbol, expr), in order; before the solves
 
     def free_symbols_ok(self) -> None:
         """Every symbol the outputs use must be an input (a check on the derivation)."""
-        known = {s for p in self.inputs for s in p.symbols} | {s for syms, _ in self.solves for s in syms}
+        known = {s for p in self.inputs for s in p.symbols}
+        for s, e in self.defs:
+            extra = sorted(t.name for t in e.free_symbols - known)
+            if extra:
+                raise ValueError(f"{self.name}: intermediate {s} uses symbols that are not defined before it: {extra}")
+            known.add(s)
+        known |= {s for syms, _ in self.solves for s in syms}
         used = set()
         for out in [o for _, o in self.solves] + [o for _, o in self.outputs]:
             mats = (out.A, out.b) if isinstance(out, Solve) else (out,)
@@ -61,3 +69,15 @@ class FunctionSpec:
         extra = sorted(s.name for s in used - known)
         if extra:
             raise ValueError(f"{self.name}: outputs use symbols that are not inputs: {extra}")
+
+
+def joint_symbols(robot, prefix: str) -> tuple[sp.Symbol, ...]:
+    """One symbol per joint of ``robot``: ``<prefix>1..n`` (planar) or ``<prefix>_<joint>`` (URDF)."""
+    if robot.source == "urdf":
+        return tuple(sp.Symbol(f"{prefix}_{s.name[2:]}", real=True) for s in robot.q)
+    return tuple(sp.Symbol(f"{prefix}{i + 1}", real=True) for i in range(robot.n))
+
+
+def joint_port(robot, name: str, symbols) -> Port:
+    """A per-joint input; a URDF robot's entries are its joint names (SPEC §8)."""
+    return Port(name, tuple(symbols), robot.joints if robot.source == "urdf" else None)

@@ -16,12 +16,14 @@ def lambdify_spec(spec: FunctionSpec):
     spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments."""
     args = [list(p.symbols) for p in spec.inputs]
 
+    cse = (lambda exprs: (list(spec.defs), exprs)) if spec.defs else False
+
     def part(out, args):
         if isinstance(out, Solve):
-            fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"])
-            fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"])
+            fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"], cse=cse)
+            fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"], cse=cse)
             return lambda *a: np.linalg.solve(np.array(fa(*a), float), np.array(fb(*a), float))
-        f = sp.lambdify(args, out, modules=[_SIG, "numpy"])
+        f = sp.lambdify(args, out, modules=[_SIG, "numpy"], cse=cse)
         return lambda *a: np.array(f(*a), float).reshape(out.shape)
 
     lets = []
@@ -48,11 +50,13 @@ def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
     for port in entry["inputs"]:
         size = port["shape"][0] * port["shape"][1]
         names = port.get("entries", [])
-        if port["name"].startswith("p"):
+        if port["name"].startswith("p") or port["name"] == "g":
+            given = port.get("defaults") or [None] * len(names)      # URDF defaults, where the manifest has them
             vals = []
-            for name in names:
-                base = defaults.get(name, 9.8 if name == "g" else 1.0)
-                vals.append(base * rng.uniform(0.9, 1.1))
+            for name, d in zip(names, given):
+                base = d if d is not None else defaults.get(name, 9.8 if name == "g" else 1.0)
+                vals.append(base * rng.uniform(0.9, 1.1) if d is None or not name.split(".")[-1].startswith(("mc", "I"))
+                            else base)
             out.append(np.array(vals))
         elif port["name"] == "tau_max":
             out.append(rng.uniform(0.5, 40.0, size))     # some joints saturate, some do not

@@ -51,8 +51,8 @@ def test_check_names_tampered_and_extra_files(tmp_path):
 def test_progress_and_summary(tmp_path):
     r = run("--out", str(tmp_path / "g"), "--arm", "2:pm")
     assert r.returncode == 0
-    assert "[  1/6] arm2pm_dynamics_mass" in r.stderr
-    assert "6 functions for arm2pm" in r.stdout
+    assert "[  1/7] arm2pm_dynamics_mass" in r.stderr
+    assert "7 functions for arm2pm" in r.stdout
 
 
 def _scenario(tmp_path, text):
@@ -62,7 +62,7 @@ def _scenario(tmp_path, text):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["--arm", "0:pm"], "n_links must be an integer >= 1"),
+    (["--arm", "0:pm"], "n_links must be an integer in 1..8"),
     (["--arm", "two:pm"], "n_links must be an integer"),
     (["--arm", "2:xx"], "--arm must look like"),
     (["--scenario", "{b}"], "b violates 1 < b < 2"),

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ftsmc.derive.dynamics import ModelError, planar_arm
+from ftsmc.derive.robots import ModelError, planar_arm
 from ftsmc.runtime.build import CFunction
 
 

@@ -78,7 +78,7 @@ def casadi_recursive(n: int, point_mass: bool) -> ca.Function:
 @functools.cache
 def _arm(n: int, point_mass: bool):
     """The derived planar arm (SymPy), once per process."""
-    from ftsmc.derive.dynamics import planar_arm
+    from ftsmc.derive.robots import planar_arm
     return planar_arm(n, point_mass=point_mass)
 
 

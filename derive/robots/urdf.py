@@ -1,0 +1,285 @@
+"""Serial chains from URDF (SPEC §8), parsed with yourdfpy (no meshes loaded).
+
+Fixed joints, locked joints and every link off the chain are merged into the moving body they
+hang from; the chain's kinematic constants become exact SymPy numbers (rotation entries within
+``SNAP`` of 0 or ±1 snapped), its inertial parameters stay symbols with the URDF's values as
+defaults.
+"""
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from .. import spatial
+from ..program import Program
+from .model import Body, Chain, Joint, ModelError, RobotModel, friction
+
+SNAP = 1e-12            # SPEC §8: rpy round-off
+MAX_JOINTS = 16         # chain length limit (derivation cost grows as n^3 for B)
+INERTIAL = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")   # Pinocchio's order
+DEFAULT_G, DEFAULT_VS = 9.81, 0.05
+_MOVABLE = ("revolute", "continuous", "prismatic")
+
+
+def _load(path: Path):
+    try:
+        import yourdfpy
+    except ModuleNotFoundError:
+        raise ModelError("reading URDF needs yourdfpy: pip install yourdfpy") from None
+    if not path.is_file():
+        raise ModelError(f"--urdf {path}: no such file")
+    logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
+    try:
+        robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
+                                   build_collision_scene_graph=False, load_collision_meshes=False).robot
+    except Exception as e:                                   # yourdfpy raises many kinds
+        raise ModelError(f"{path}: not a readable URDF ({type(e).__name__}: {str(e).splitlines()[0]})") from None
+    if robot is None or not robot.links:
+        raise ModelError(f"{path}: no <link> elements")
+    return robot
+
+
+def _check_inertial(link) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass, centre of mass, inertia about it) in the link frame; refuses unphysical values."""
+    if link.inertial is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    m = float(link.inertial.mass or 0.0)
+    T = np.asarray(link.inertial.origin if link.inertial.origin is not None else np.eye(4), float)
+    Ic = np.asarray(link.inertial.inertia if link.inertial.inertia is not None else np.zeros((3, 3)), float)
+    if not (np.isfinite(m) and np.all(np.isfinite(T)) and np.all(np.isfinite(Ic))):
+        raise ModelError(f"link {link.name}: inertial values must be finite")
+    if m < 0:
+        raise ModelError(f"link {link.name}: mass must be >= 0 (got {m:g})")
+    ev = np.linalg.eigvalsh((Ic + Ic.T) / 2)
+    tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
+    if ev.min() < -tol:
+        raise ModelError(f"link {link.name}: inertia is not positive semi-definite (eigenvalues {', '.join(f'{e:.3g}' for e in ev)})")
+    a, b, c = ev
+    if a + b < c - tol:
+        raise ModelError(f"link {link.name}: inertia violates the triangle inequality "
+                         f"(principal moments {a:.3g} + {b:.3g} < {c:.3g})")
+    if m == 0 and ev.max() > tol:
+        raise ModelError(f"link {link.name}: a massless link cannot have rotational inertia")
+    R = T[:3, :3]
+    return m, T[:3, 3].copy(), R @ Ic @ R.T
+
+
+def _snap(R: np.ndarray) -> np.ndarray:
+    out = R.copy()
+    for target in (0.0, 1.0, -1.0):
+        out[np.abs(out - target) <= SNAP] = target
+    return out
+
+
+def _motion(jt, value: float) -> np.ndarray:
+    """Homogeneous transform of a (locked) joint at ``value``."""
+    T = np.eye(4)
+    if jt.type in ("revolute", "continuous"):
+        a = np.asarray(jt.axis, float) / np.linalg.norm(jt.axis)
+        K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        T[:3, :3] = np.eye(3) + np.sin(value) * K + (1 - np.cos(value)) * K @ K
+    elif jt.type == "prismatic":
+        T[:3, 3] = np.asarray(jt.axis, float) / np.linalg.norm(jt.axis) * value
+    return T
+
+
+def _origin(jt) -> np.ndarray:
+    T = np.asarray(jt.origin if jt.origin is not None else np.eye(4), float).copy()
+    T[:3, :3] = _snap(T[:3, :3])
+    return T
+
+
+def _num(x: float) -> sp.Expr:
+    return sp.Integer(int(x)) if float(x).is_integer() else sp.Float(float(x), 17)
+
+
+def _tree(robot, path):
+    links = {lk.name: lk for lk in robot.links}
+    parent_of = {}
+    for jt in robot.joints:
+        for role, name in (("parent", jt.parent), ("child", jt.child)):
+            if name not in links:
+                raise ModelError(f"joint {jt.name}: {role} link {name!r} is not defined")
+        if jt.child in parent_of:
+            raise ModelError(f"link {jt.child} has two parent joints ({parent_of[jt.child].name}, {jt.name}): "
+                             "kinematic loops are not supported")
+        parent_of[jt.child] = jt
+        if jt.type in ("floating", "planar"):
+            raise ModelError(f"joint {jt.name}: type {jt.type} is not supported (revolute, continuous, prismatic, fixed)")
+        if jt.type not in _MOVABLE + ("fixed",):
+            raise ModelError(f"joint {jt.name}: unknown type {jt.type!r}")
+    roots = [n for n in links if n not in parent_of]
+    if len(roots) != 1:
+        if not roots:
+            raise ModelError(f"{path}: every link has a parent joint (kinematic loop through joint {robot.joints[0].name})")
+        raise ModelError(f"{path}: several root links ({', '.join(sorted(roots))}); a URDF tree has one")
+    children = {n: [] for n in links}
+    for jt in robot.joints:
+        children[jt.parent].append(jt)
+    seen, stack = set(), [roots[0]]
+    while stack:
+        n = stack.pop()
+        seen.add(n)
+        stack.extend(j.child for j in children[n])
+    if len(seen) != len(links):
+        lost = sorted(set(links) - seen)
+        raise ModelError(f"joint {parent_of[lost[0]].name}: kinematic loop (link {lost[0]} is not reachable from root {roots[0]})")
+    return links, parent_of, children, roots[0]
+
+
+def _path(link: str, parent_of: dict) -> list:
+    out = []
+    while link in parent_of:
+        out.append(parent_of[link])
+        link = parent_of[link].parent
+    return out[::-1]
+
+
+def _chain_joints(robot, links, parent_of, children, tip, locked):
+    movable = lambda j: j.type in _MOVABLE and j.name not in locked
+    if tip is not None:
+        if tip not in links:
+            raise ModelError(f"--tip {tip}: no link of that name")
+        return [j for j in _path(tip, parent_of) if movable(j)]
+    leaves = sorted(n for n in links if not children[n])
+    chains = {}
+    for leaf in leaves:
+        js = tuple(j.name for j in _path(leaf, parent_of) if movable(j))
+        if js:
+            chains.setdefault(js, leaf)
+    maximal = [c for c in chains if not any(len(o) > len(c) and o[:len(c)] == c for o in chains)]
+    if not maximal:
+        raise ModelError("the URDF has no movable (revolute, continuous, prismatic) joint")
+    if len(maximal) > 1:
+        raise ModelError(f"several tips ({', '.join(sorted(chains[c] for c in maximal))}): choose one with --tip LINK")
+    names = set(maximal[0])
+    return [j for j in _path(chains[maximal[0]], parent_of) if j.name in names]
+
+
+def _c_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]", "_", name)
+
+
+def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict | None = None) -> RobotModel:
+    """The serial chain of the URDF at ``path`` from its root to ``tip`` (default: the only leaf
+    reached through movable joints), with joints in ``lock`` (name -> value) and every movable
+    joint off the chain held fixed (at 0 unless given)."""
+    path = Path(path)
+    robot = _load(path)
+    lock = dict(lock or {})
+    links, parent_of, children, root = _tree(robot, path)
+    joints_by_name = {j.name: j for j in robot.joints}
+    for jn in lock:
+        if jn not in joints_by_name or joints_by_name[jn].type not in _MOVABLE:
+            raise ModelError(f"--lock {jn}: no movable joint of that name")
+    chain_joints = _chain_joints(robot, links, parent_of, children, tip, lock)
+    if len(chain_joints) > MAX_JOINTS:
+        raise ModelError(f"the chain has {len(chain_joints)} movable joints; at most {MAX_JOINTS} are supported")
+    for j in chain_joints:
+        if j.mimic is not None:
+            raise ModelError(f"joint {j.name}: mimic joints are not supported on the chain (lock it with --lock)")
+    model_name = name or _c_name(robot.name or path.stem)
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model_name):
+        raise ModelError(f"--name {model_name!r}: must be a C identifier ([A-Za-z_][A-Za-z0-9_]*)")
+
+    on_chain = {j.name: k + 1 for k, j in enumerate(chain_joints)}
+    owner, pose = {root: 0}, {root: np.eye(4)}          # link -> body index (0: fixed base), pose in its frame
+    order = [root]
+    for link in order:
+        for jt in children[link]:
+            T = pose[link] @ _origin(jt)
+            if jt.name in on_chain:
+                owner[jt.child], pose[jt.child] = on_chain[jt.name], np.eye(4)
+            else:
+                owner[jt.child] = owner[link]
+                pose[jt.child] = T @ _motion(jt, float(lock.get(jt.name, 0.0)))
+            order.append(jt.child)
+
+    n = len(chain_joints)
+    mass = np.zeros(n + 1)
+    first = np.zeros((n + 1, 3))
+    rot = np.zeros((n + 1, 3, 3))
+    for link in order:
+        m, c, Ic = _check_inertial(links[link])
+        if m == 0:
+            continue
+        T = pose[link]
+        cb = T[:3, :3] @ c + T[:3, 3]
+        k = owner[link]
+        mass[k] += m
+        first[k] += m * cb
+        rot[k] += T[:3, :3] @ Ic @ T[:3, :3].T + m * (cb @ cb * np.eye(3) - np.outer(cb, cb))
+
+    zero = sp.S.Zero
+    joints, bodies, params, defaults = [], [], [], {}
+    for k, jt in enumerate(chain_joints, 1):
+        parent_pose = pose[jt.parent]
+        T = parent_pose @ _origin(jt)
+        R = _snap(T[:3, :3])
+        axis = np.asarray(jt.axis, float)
+        axis = axis / np.linalg.norm(axis)
+        joints.append(Joint(jt.name, "prismatic" if jt.type == "prismatic" else "revolute",
+                            tuple(tuple(_num(x) for x in row) for row in R), tuple(_num(x) for x in T[:3, 3]),
+                            tuple(_num(x) for x in _snap(axis[None, :])[0])))
+        body = jt.child
+        syms = [sp.Symbol(f"{body}.{e}", real=True) for e in INERTIAL]
+        m, mcx, mcy, mcz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = syms
+        bodies.append(Body(body, m, (mcx, mcy, mcz), ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))))
+        I = rot[k]
+        for s, v in zip(syms, (mass[k], *first[k], I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2])):
+            defaults[s.name] = float(v)
+        params += syms
+    g = sp.Symbol("g", positive=True)
+    params.append(g)
+    defaults["g"] = DEFAULT_G
+    chain = Chain(tuple(joints), tuple(bodies), (zero, zero, -sp.S.One), g)
+
+    names = tuple(j.name for j in chain_joints)
+    q = tuple(sp.Symbol(f"q_{_c_name(j)}", real=True) for j in names)
+    dq = tuple(sp.Symbol(f"dq_{_c_name(j)}", real=True) for j in names)
+    fp, F = friction(list(names), dq, planar=False)
+    for j in chain_joints:
+        dyn = j.dynamics
+        defaults[f"Fc.{j.name}"] = float(getattr(dyn, "friction", None) or 0.0) if dyn is not None else 0.0
+        defaults[f"Fv.{j.name}"] = float(getattr(dyn, "damping", None) or 0.0) if dyn is not None else 0.0
+    defaults["vs"] = DEFAULT_VS
+    model = spatial_model(model_name, names, q, dq, tuple(params), fp, F, chain)
+    info = {"source": "urdf", "urdf": f"{model_name}/{model_name}.urdf", "root": root,
+            "tip": tip or chain_joints[-1].child, "locked": {k: float(v) for k, v in sorted(lock.items())},
+            "gravity": [0.0, 0.0, -1.0],
+            "chain": [{"joint": j.name, "type": j.type, "body": b.name,
+                       "R": [[float(x) for x in row] for row in j.R], "p": [float(x) for x in j.p],
+                       "axis": [float(x) for x in j.axis]} for j, b in zip(joints, bodies)],
+            "limits": {key: [_limit(j, key) for j in chain_joints] for key in ("effort", "velocity", "lower", "upper")}}
+    return _replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
+
+
+def _limit(jt, key: str):
+    lim = jt.limit
+    v = getattr(lim, key, None) if lim is not None else None
+    if jt.type == "continuous" and key in ("lower", "upper"):
+        return None
+    return None if v is None else float(v)
+
+
+def _replace(model: RobotModel, **kw) -> RobotModel:
+    from dataclasses import replace
+    return replace(model, **kw)
+
+
+def spatial_model(name, joints, q, dq, params, fp, F, chain: Chain) -> RobotModel:
+    """A :class:`RobotModel` whose dynamics all come from the recursive algorithms of
+    :mod:`ftsmc.derive.spatial` on ``chain`` (one straight-line program, pruned per function)."""
+    prog = Program()
+    kin = spatial.kinematics(prog, chain, q)
+    N = spatial.crba(prog, chain, kin)
+    B = spatial.coriolis(prog, chain, kin, dq)
+    zeros = [sp.S.Zero] * len(q)
+    G = sp.Matrix(spatial.rnea(prog, chain, kin, zeros, zeros))
+    h = sp.Matrix(spatial.rnea(prog, chain, kin, dq, zeros))
+    T, V = spatial.energy(prog, chain, kin, dq)
+    return RobotModel(name, "urdf", tuple(joints), q, dq, params, fp, F, chain, tuple(prog.defs), T, V, N, B, G, h)

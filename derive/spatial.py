@@ -1,0 +1,275 @@
+"""Rigid-body algorithms on a serial :class:`~ftsmc.derive.robots.model.Chain`, in SymPy.
+
+Spatial vectors are pairs of 3-vectors in the moving body's frame: motion ``(w, v)`` (angular
+velocity, velocity of the frame origin) and force ``(n, f)`` (moment about the origin, force).
+Every algorithm writes its intermediates into a :class:`~ftsmc.derive.program.Program`, so the
+results stay small and shared. References: R. Featherstone, *Rigid Body Dynamics Algorithms*
+(2008), ch. 5–6 (RNEA, CRBA); S. Echeandia and P. M. Wensing, "Numerical methods to compute the
+Coriolis matrix and Christoffel symbols for rigid-body systems" (2021) for the Christoffel-
+consistent B from body Jacobians.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from .program import Program
+from .robots.model import Body, Chain, RobotModel
+
+Z3 = (sp.S.Zero,) * 3
+
+
+def _add(a, b):
+    return [x + y for x, y in zip(a, b)]
+
+
+def _scale(a, k):
+    return [x * k for x in a]
+
+
+def _dot(a, b):
+    return sum((x * y for x, y in zip(a, b)), sp.S.Zero)
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _mul(R, v):
+    return [sum((R[i][j] * v[j] for j in range(3)), sp.S.Zero) for i in range(3)]
+
+
+def _tmul(R, v):
+    return [sum((R[j][i] * v[j] for j in range(3)), sp.S.Zero) for i in range(3)]
+
+
+def _rotation(axis, c, s):
+    """Rodrigues: ``cos q 1 + sin q [axis]x + (1 - cos q) axis axis^T``."""
+    x, y, z = axis
+    K = [[0, -z, y], [z, 0, -x], [-y, x, 0]]
+    return [[c * int(i == j) + s * K[i][j] + (1 - c) * axis[i] * axis[j] for j in range(3)] for i in range(3)]
+
+
+def kinematics(prog: Program, chain: Chain, q) -> list[tuple[list, list]]:
+    """Per joint k, the pose (R_k, p_k) of body k's frame in body k-1's frame at q_k."""
+    out = []
+    for jt, qk in zip(chain.joints, q):
+        R0 = [list(r) for r in jt.R]
+        if jt.type == "revolute":
+            c, s = prog.let(sp.cos(qk)), prog.let(sp.sin(qk))
+            R = [prog.vec(row) for row in (sp.Matrix(R0) * sp.Matrix(_rotation(jt.axis, c, s))).tolist()]
+            p = list(jt.p)
+        else:
+            R = R0
+            p = prog.vec(_add(jt.p, _scale(_mul(R0, jt.axis), qk)))
+        out.append((R, p))
+    return out
+
+
+def _motion_in(R, p, m):
+    """A motion vector of the parent's frame, in the child's frame."""
+    w, v = m
+    return _tmul(R, w), _tmul(R, _add(v, _cross(w, p)))
+
+
+def _force_out(R, p, F):
+    """A force of the child's frame, in the parent's frame."""
+    n, f = F
+    fp = _mul(R, f)
+    return _add(_mul(R, n), _cross(p, fp)), fp
+
+
+def _subspace(jt) -> tuple[list, list]:
+    return (list(jt.axis), list(Z3)) if jt.type == "revolute" else (list(Z3), list(jt.axis))
+
+
+def _cross_motion(a, b):
+    (w, v), (w2, v2) = a, b
+    return _cross(w, w2), _add(_cross(w, v2), _cross(v, w2))
+
+
+def _cross_force(a, F):
+    (w, v), (n, f) = a, F
+    return _add(_cross(w, n), _cross(v, f)), _cross(w, f)
+
+
+def _inertia_times(body: Body, m):
+    w, v = m
+    return _add(_mul(body.I, w), _cross(body.mc, v)), _add(_scale(v, body.m), _cross(w, body.mc))
+
+
+def _let2(prog, pair):
+    return prog.vec(pair[0]), prog.vec(pair[1])
+
+
+def velocities(prog: Program, chain: Chain, kin, dq, ddq=None, gravity: bool = True):
+    """Body velocities and spatial accelerations (gravity as an upward base acceleration)."""
+    v = (list(Z3), list(Z3))
+    a = (list(Z3), [-chain.g * d for d in chain.down] if gravity else list(Z3))
+    vs, acc = [], []
+    for k, (jt, (R, p)) in enumerate(zip(chain.joints, kin)):
+        S = _subspace(jt)
+        vJ = (_scale(S[0], dq[k]), _scale(S[1], dq[k]))
+        w_in, v_in = _motion_in(R, p, v)
+        v = _let2(prog, (_add(w_in, vJ[0]), _add(v_in, vJ[1])))
+        aw, av = _motion_in(R, p, a)
+        cw, cv = _cross_motion(v, vJ)
+        qdd = ddq[k] if ddq is not None else sp.S.Zero
+        a = _let2(prog, (_add(_add(aw, cw), _scale(S[0], qdd)), _add(_add(av, cv), _scale(S[1], qdd))))
+        vs.append(v)
+        acc.append(a)
+    return vs, acc
+
+
+def rnea(prog: Program, chain: Chain, kin, dq, ddq, gravity: bool = True) -> list[sp.Expr]:
+    """Recursive Newton–Euler: ``tau = N(q) ddq + B(q, dq) dq + G(q)`` in O(n)."""
+    vs, acc = velocities(prog, chain, kin, dq, ddq, gravity)
+    forces = []
+    for body, v, a in zip(chain.bodies, vs, acc):
+        Ia = _inertia_times(body, a)
+        cn, cf = _cross_force(v, _inertia_times(body, v))
+        forces.append([_add(Ia[0], cn), _add(Ia[1], cf)])
+    return _backward(prog, chain, kin, forces)
+
+
+def _backward(prog, chain, kin, forces) -> list[sp.Expr]:
+    n = len(chain.joints)
+    tau = [sp.S.Zero] * n
+    F = None
+    for k in reversed(range(n)):
+        Fk = forces[k] if F is None else [_add(forces[k][0], F[0]), _add(forces[k][1], F[1])]
+        Fk = _let2(prog, Fk)
+        S = _subspace(chain.joints[k])
+        tau[k] = prog.let(_dot(S[0], Fk[0]) + _dot(S[1], Fk[1]))
+        if k:
+            F = _force_out(*kin[k], Fk)
+    return tau
+
+
+def transform_inertia(R, p, m, mc, I):
+    """Mass, first moment and rotational inertia about the parent's origin, in the parent's frame,
+    of a body whose frame sits at (R, p) (parallel-axis theorem with first moments)."""
+    h = _mul(R, mc)
+    RI = [[_dot(R[i], [I[k][j] for k in range(3)]) for j in range(3)] for i in range(3)]
+    IR = [[_dot(RI[i], R[j]) for j in range(3)] for i in range(3)]          # R I R^T
+    pp, ph = _dot(p, p), _dot(p, h)
+    Ip = [[IR[i][j] + m * ((pp if i == j else 0) - p[i] * p[j]) + 2 * ph * int(i == j) - p[i] * h[j] - h[i] * p[j]
+           for j in range(3)] for i in range(3)]
+    return m, _add(h, _scale(p, m)), Ip
+
+
+def crba(prog: Program, chain: Chain, kin) -> sp.Matrix:
+    """Composite-rigid-body algorithm: the joint-space mass matrix N(q)."""
+    n = len(chain.joints)
+    comp = [None] * n
+    acc = None
+    for k in reversed(range(n)):
+        b = chain.bodies[k]
+        m, mc, I = b.m, list(b.mc), [list(r) for r in b.I]
+        if acc is not None:
+            m = m + acc[0]
+            mc = _add(mc, acc[1])
+            I = [[I[i][j] + acc[2][i][j] for j in range(3)] for i in range(3)]
+        m = prog.let(m)
+        mc = prog.vec(mc)
+        Il = [[None] * 3 for _ in range(3)]
+        for i in range(3):
+            for j in range(i, 3):
+                Il[i][j] = Il[j][i] = prog.let(I[i][j])
+        comp[k] = Body(b.name, m, tuple(mc), tuple(tuple(r) for r in Il))
+        if k:
+            acc = transform_inertia(*kin[k], m, mc, Il)
+    N = sp.zeros(n, n)
+    for i in range(n):
+        F = _let2(prog, _inertia_times(comp[i], _subspace(chain.joints[i])))
+        for j in range(i, -1, -1):
+            S = _subspace(chain.joints[j])
+            N[i, j] = N[j, i] = prog.let(_dot(S[0], F[0]) + _dot(S[1], F[1]))
+            if j:
+                F = _let2(prog, _force_out(*kin[j], F))
+    return N
+
+
+def jacobians(prog: Program, chain: Chain, kin):
+    """Body Jacobians: per body k, the columns ``X_(k<-j) S_j`` (j <= k) in body k's frame."""
+    cols, out = [], []
+    for k, (jt, (R, p)) in enumerate(zip(chain.joints, kin)):
+        cols = [_let2(prog, _motion_in(R, p, c)) for c in cols] + [_subspace(jt)]
+        out.append(cols)
+    return out
+
+
+def coriolis(prog: Program, chain: Chain, kin, dq) -> sp.Matrix:
+    """The Christoffel-consistent B(q, q'): ``sum_k J_k^T (I_k dJ_k + B_k(v_k) J_k)`` with
+    ``B_k(v) u = 1/2 (v x* (I u) + I (v x u) + u x* (I v))`` (body frame; Echeandia–Wensing)."""
+    n = len(chain.joints)
+    B = [[sp.S.Zero] * n for _ in range(n)]
+    for k, cols in enumerate(jacobians(prog, chain, kin)):
+        body = chain.bodies[k]
+        w_sum, v_sum = [sp.S.Zero] * 3, [sp.S.Zero] * 3
+        for j, c in enumerate(cols):
+            w_sum, v_sum = _add(w_sum, _scale(c[0], dq[j])), _add(v_sum, _scale(c[1], dq[j]))
+        v = _let2(prog, (w_sum, v_sum))
+        Iv = _let2(prog, _inertia_times(body, v))
+        rel = (list(Z3), list(Z3))                      # sum over i > j of J_i dq_i
+        dJ = [None] * len(cols)
+        for j in reversed(range(len(cols))):
+            cw, cv = _cross_motion(rel, cols[j])
+            dJ[j] = ([-x for x in cw], [-x for x in cv])
+            rel = (_add(rel[0], _scale(cols[j][0], dq[j])), _add(rel[1], _scale(cols[j][1], dq[j])))
+            rel = _let2(prog, rel)
+        for j, c in enumerate(cols):
+            a1 = _inertia_times(body, dJ[j])
+            t1 = _cross_force(v, _inertia_times(body, c))
+            t2 = _inertia_times(body, _cross_motion(v, c))
+            t3 = _cross_force(c, Iv)
+            w = _let2(prog, ([a1[0][i] + (t1[0][i] + t2[0][i] + t3[0][i]) / 2 for i in range(3)],
+                             [a1[1][i] + (t1[1][i] + t2[1][i] + t3[1][i]) / 2 for i in range(3)]))
+            for i, ci in enumerate(cols):
+                B[i][j] = B[i][j] + _dot(ci[0], w[0]) + _dot(ci[1], w[1])
+    return sp.Matrix(n, n, lambda i, j: prog.let(B[i][j]))
+
+
+def energy(prog: Program, chain: Chain, kin, dq) -> tuple[sp.Expr, sp.Expr]:
+    """Kinetic energy ``1/2 sum v_k . I_k v_k`` and potential energy ``-g sum down . (m p + R m c)``
+    (positions in the root frame)."""
+    vs, _ = velocities(prog, chain, kin, dq, None, gravity=False)
+    T = sp.S.Zero
+    for body, v in zip(chain.bodies, vs):
+        n, f = _inertia_times(body, v)
+        T += (_dot(v[0], n) + _dot(v[1], f)) / 2
+    Rw, pw = [[sp.S.One if i == j else sp.S.Zero for j in range(3)] for i in range(3)], list(Z3)
+    V = sp.S.Zero
+    for body, (R, p) in zip(chain.bodies, kin):
+        pw = prog.vec(_add(pw, _mul(Rw, p)))
+        Rw = [prog.vec(row) for row in (sp.Matrix(Rw) * sp.Matrix(R)).tolist()]
+        com = _add(_scale(pw, body.m), _mul(Rw, body.mc))
+        V += -chain.g * _dot(chain.down, com)
+    return prog.let(T), prog.let(V)
+
+
+def regressor(prog: Program, chain: Chain, kin, dq, ddq, pi: list[tuple]) -> sp.Matrix:
+    """``Y(q, q', q'')`` with ``rnea(...) = Y pi``; ``pi[k]`` are body k's 10 inertial symbols
+    (m, mcx, mcy, mcz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz), which its inertia must be linear in."""
+    vs, acc = velocities(prog, chain, kin, dq, ddq, True)
+    n = len(chain.joints)
+    Y = sp.zeros(n, 10 * n)
+    for k, (body, v, a) in enumerate(zip(chain.bodies, vs, acc)):
+        Ia = _inertia_times(body, a)
+        cn, cf = _cross_force(v, _inertia_times(body, v))
+        F = _add(Ia[0], cn) + _add(Ia[1], cf)
+        for c, sym in enumerate(pi[k]):
+            col = prog.vec([sp.diff(e, sym) for e in F])
+            Fc = (col[:3], col[3:])
+            for j in range(k, -1, -1):
+                S = _subspace(chain.joints[j])
+                Y[j, 10 * k + c] = prog.let(_dot(S[0], Fc[0]) + _dot(S[1], Fc[1]))
+                if j:
+                    Fc = _let2(prog, _force_out(*kin[j], Fc))
+    return Y
+
+
+def inverse_dynamics(prog: Program, robot: RobotModel, a) -> sp.Matrix:
+    """``tau = N(q) a + B(q, q') q' + G(q)`` of ``robot`` by Newton–Euler, in ``prog`` (which may
+    extend the robot's own program: its kinematics are then reused)."""
+    kin = kinematics(prog, robot.chain, robot.q)
+    return sp.Matrix(rnea(prog, robot.chain, kin, robot.dq, [prog.let(x) for x in a]))
