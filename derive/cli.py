@@ -106,13 +106,13 @@ class _UrdfAction(argparse.Action):
         if self.dest == "urdf":
             robots.append({"path": Path(value), "name": None, "tip": None, "lock": {}, "ctrl": False})
         elif not robots:
-            parser.error(f"{option} must follow an --urdf FILE it applies to")
+            raise UsageError(f"{option} must follow an --urdf FILE it applies to")
         elif self.dest == "lock":
             joint, sep, val = value.partition("=")
             try:
                 robots[-1]["lock"][joint] = float(val) if sep and joint else float("x")
             except ValueError:
-                parser.error(f"--lock must look like JOINT=VALUE with a number (got {value!r})")
+                raise UsageError(f"--lock must look like JOINT=VALUE with a number (got {value!r})") from None
         elif self.dest == "controllers":
             robots[-1]["ctrl"] = True
         else:
