@@ -182,7 +182,10 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     for j in chain_joints:
         if j.mimic is not None:
             raise ModelError(f"joint {j.name}: mimic joints are not supported on the chain (lock it with --lock)")
-    model_name = name or _c_name(robot.name or path.stem)
+    model_name = name
+    if model_name is None:
+        model_name = _c_name(robot.name or path.stem)
+        model_name = model_name if re.match(r"[A-Za-z_]", model_name) else f"robot_{model_name}"
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model_name):
         raise ModelError(f"--name {model_name!r}: must be a C identifier ([A-Za-z_][A-Za-z0-9_]*)")
 
