@@ -147,6 +147,15 @@ def write(files: dict[str, bytes], out: Path) -> list[str]:
     return changed
 
 
+def _is_generated(out: Path) -> bool:
+    """``out`` was written by derive-all: its manifest.json says so (the folder's marker)."""
+    import json
+    try:
+        return json.loads((out / "manifest.json").read_text()).get("generator") == "ftsmc derive-all"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def stale(files: dict[str, bytes], out: Path) -> list[str]:
     """Paths under ``out`` that differ from, lack, or are not in ``files``."""
     models = sorted({p.split("/")[0] for p in files if "/" in p})
@@ -183,6 +192,9 @@ def _main(ap, argv) -> int:
         raise UsageError(f"{asked} is not the default model set ({' '.join(DEFAULT_ARMS)} and {', '.join(DEFAULT_ROBOTS)}): "
                          "writing it into the package's generated/ would remove the other models' files; pass --out DIR")
     out = out_dir(args.out) if args.out is not None else _generated_dir()
+    if not args.check and out.is_dir() and any(out.iterdir()) and not _is_generated(out):
+        raise UsageError(f"--out {out} is not empty and holds no derive-all manifest.json (not written by derive-all); "
+                         "choose an empty or new folder")
     try:
         from ftsmc.runtime import scenario
         arms = []

@@ -158,6 +158,17 @@ def test_derive_all_bad_paths_one_line(tmp_path, args, needle):
     _one_line(derive(*args, "--quiet"), needle)
 
 
+def test_derive_all_refuses_a_foreign_out_folder(tmp_path):
+    d = tmp_path / "mine"
+    (d / "arm2pm").mkdir(parents=True)
+    (d / "arm2pm" / "notes.c").write_text("mine\n")
+    _one_line(derive("--out", str(d), "--quiet"), "holds no derive-all manifest.json")
+    assert (d / "arm2pm" / "notes.c").read_text() == "mine\n"
+    # the package folder (and any earlier derive-all output) carries the manifest: accepted
+    assert files.out_dir(build.generated_dir()) and json.loads(
+        (build.generated_dir() / "manifest.json").read_text())["generator"] == "ftsmc derive-all"
+
+
 def test_derive_all_write_is_atomic_and_leaves_no_folder_on_failure(tmp_path, monkeypatch):
     from ftsmc.derive import cli
     calls = []
