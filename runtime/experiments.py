@@ -15,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import files, metrics, scenario
+from .build import manifest
 from .simulate import CONTROLLER_IDS, Trajectory, simulate
 
 MARKER = ".ftsmc-run"             # lists the files a run wrote into --out (runtime.files)
@@ -25,6 +26,8 @@ def _add_common(p):
     p.add_argument("--scenario", type=Path, default=None, help="TOML file merged over the default (SPEC §5)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one field, e.g. --set gains.kap1=10 (repeatable)")
+    p.add_argument("--robot", default=None, metavar="NAME",
+                   help="a generated URDF robot (ur5, panda): its default scenario runtime/scenarios/NAME.toml")
     p.add_argument("--out", required=True, help="output folder (new, empty, or a previous run's)")
     p.add_argument("--force", action="store_true",
                    help="write into a non-empty folder that no run wrote (only the run's own files are replaced)")
@@ -44,8 +47,7 @@ def register(sub) -> None:
 
 
 def _load(args) -> dict:
-    scen = scenario.load(args.scenario, args.set)
-    return scen
+    return scenario.load(args.scenario, args.set, robot=args.robot)
 
 
 def _full_rate(scen: dict) -> bool:
@@ -56,7 +58,9 @@ def _full_rate(scen: dict) -> bool:
 def _run(scen: dict, controller: str, case: int) -> tuple[Trajectory, dict]:
     """One run and its metrics; the returned trajectory is at the rate the metrics used."""
     traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case)
-    return traj, metrics.compute(traj, scen.get("settle_tol", 1e-3))
+    m = metrics.compute(traj, scen.get("settle_tol", 1e-3))
+    m["joints"] = manifest()["models"][scen["model"]]["joints"]      # column j of q, tau, ...
+    return traj, m
 
 
 def _every(traj: Trajectory, scen: dict) -> int:

@@ -10,6 +10,8 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
+from . import robots
+
 
 class ScenarioError(ValueError):
     """A scenario field is missing, malformed or out of range (the message names it)."""
@@ -94,9 +96,10 @@ def _parse_value(text: str):
         return text
 
 
-def load(path: str | Path | None = None, overrides: list[str] = ()) -> dict:
-    """The default scenario, merged with the file at ``path`` and ``key.sub=value`` overrides."""
-    scen = _default()
+def load(path: str | Path | None = None, overrides: list[str] = (), robot: str | None = None) -> dict:
+    """The default scenario (``robot``'s, runtime/scenarios/<robot>.toml, if given), merged with
+    the file at ``path`` and ``key.sub=value`` overrides."""
+    scen = _default() if robot is None else tomllib.loads(robots.scenario_path(robot).read_text())
     if path is not None:
         try:
             user = tomllib.loads(Path(path).read_text())
@@ -144,6 +147,20 @@ def _vector(value, where: str, n: int, low: float | None = None, strict: bool = 
     return [_number(v, f"{where}[{i}]", low, strict) for i, v in enumerate(value)]
 
 
+def _planar_arm(nominal: dict, plant: dict) -> None:
+    """[nominal] and [plant] of a planar arm: lists of n per-link values, scalars g and vs."""
+    if not isinstance(nominal.get("m"), list) or not nominal["m"]:
+        raise ScenarioError("nominal.m must be a non-empty list of masses")
+    n = len(nominal["m"])
+    for name, section in (("nominal", nominal), ("plant", plant)):
+        for key, value in section.items():
+            if isinstance(value, list):
+                strict = key not in ("Fc", "Fv")                 # friction may be zero
+                _vector(value, f"{name}.{key}", n, 0.0, strict)
+            else:
+                _number(value, f"{name}.{key}", 0.0)
+
+
 def validate(scen: dict) -> None:
     """Known keys, types, shapes and signs of every field, each error naming the field and the
     condition. (Gain conditions such as 1 < b < 2 are checked per controller from the manifest.)"""
@@ -156,16 +173,11 @@ def validate(scen: dict) -> None:
     if isinstance(scen.get("log_every"), bool) or not isinstance(scen.get("log_every"), int) or scen["log_every"] < 1:
         raise ScenarioError(f"log_every must be an integer >= 1 (got {scen.get('log_every')!r})")
     nominal, plant = _table(scen, "nominal"), _table(scen, "plant")
-    if not isinstance(nominal.get("m"), list) or not nominal["m"]:
-        raise ScenarioError("nominal.m must be a non-empty list of masses")
-    n = len(nominal["m"])
-    for name, section in (("nominal", nominal), ("plant", plant)):
-        for key, value in section.items():
-            if isinstance(value, list):
-                strict = key not in ("Fc", "Fv")                 # friction may be zero
-                _vector(value, f"{name}.{key}", n, 0.0, strict)
-            else:
-                _number(value, f"{name}.{key}", 0.0)
+    if robots.is_urdf(scen.get("model")):                    # per-body factors (runtime.robots)
+        robots.validate(scen, scen["model"], ScenarioError)
+    else:
+        _planar_arm(nominal, plant)
+    n = n_joints(scen)
     for key, value in _table(scen, "gains").items():
         _number(value, f"gains.{key}")
     for cid, table in scen.get("controllers", {}).items():
@@ -213,6 +225,9 @@ def _arm_values(section: dict, where: str) -> dict[str, float]:
 
 
 def n_joints(scen: dict) -> int:
+    """Joints of the scenario's model: the manifest's n for a URDF robot, else len(nominal.m)."""
+    if robots.is_urdf(scen.get("model")):
+        return robots.manifest()["models"][scen["model"]]["n"]
     return len(scen["nominal"]["m"])
 
 
@@ -221,7 +236,10 @@ def controller_values(scen: dict, cid: str) -> dict[str, float]:
     if cid not in scen.get("controllers", {}) and cid != "proposed":
         raise ScenarioError(f"controller {cid!r} has no [controllers.{cid}] table in the scenario")
     gains = {**scen["gains"], **scen.get("controllers", {}).get(cid, {})}
-    values = _arm_values(scen["nominal"], "nominal")
+    if robots.is_urdf(scen.get("model")):
+        values = robots.values(scen, "nominal", scen["model"])
+    else:
+        values = _arm_values(scen["nominal"], "nominal")
     values.update({k: float(v) for k, v in gains.items()})
     values["h"] = float(scen["h"])
     return values
@@ -229,6 +247,8 @@ def controller_values(scen: dict, cid: str) -> dict[str, float]:
 
 def plant_values(scen: dict) -> dict[str, float]:
     """Name -> value of the true plant: arm and friction parameters."""
+    if robots.is_urdf(scen.get("model")):
+        return robots.values(scen, "plant", scen["model"])
     return _arm_values(scen["plant"], "plant")
 
 

@@ -133,8 +133,9 @@ def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     p_ctrl = _ordered(values, _port(step, "p")["entries"], f"controller {controller}")
     check_conditions(step, values)
     arm_names = fwd["inputs"][3]["entries"]
-    _known_entries(scen, "nominal", arm_names, model)
-    _known_entries(scen, "plant", arm_names + fwd["inputs"][4]["entries"], model)
+    if manifest()["models"][model].get("source") != "urdf":        # URDF robots: runtime.robots.validate
+        _known_entries(scen, "nominal", arm_names, model)
+        _known_entries(scen, "plant", arm_names + fwd["inputs"][4]["entries"], model)
     plant = scenario_mod.plant_values(scen)
     h, horizon = float(scen["h"]), float(scen["horizon"])       # types and signs: scenario.validate
     c = cases[case - 1]
@@ -218,9 +219,15 @@ def run_c(prob: Problem) -> np.ndarray:
 
 
 def _sines_eval(K, spec, nq, t):
+    """sines() of loop.c at t, term by term in its order, so that both loops agree bit for bit."""
     off, (w, a, b) = spec[:nq], spec[nq:].reshape(3, nq, K)
-    sn, cs = np.sin(w * t), np.cos(w * t)
-    return (off + (a * sn + b * cs).sum(1), (w * (a * cs - b * sn)).sum(1), -(w * w * (a * sn + b * cs)).sum(1))
+    x, dx, ddx = off.copy(), np.zeros(nq), np.zeros(nq)
+    for j in range(K):
+        sn, cs = np.sin(w[:, j] * t), np.cos(w[:, j] * t)
+        x = x + (a[:, j] * sn + b[:, j] * cs)
+        dx = dx + w[:, j] * (a[:, j] * cs - b[:, j] * sn)
+        ddx = ddx - w[:, j] * w[:, j] * (a[:, j] * sn + b[:, j] * cs)
+    return x, dx, ddx
 
 
 def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:

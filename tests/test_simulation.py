@@ -209,6 +209,7 @@ def test_cli_simulate_writes_csv_and_metrics(tmp_path):
     r = _ftsmc("simulate", "--out", str(tmp_path), "--set", "horizon=2", "--no-figures")
     assert r.returncode == 0, r.stderr
     m = json.loads((tmp_path / "metrics.json").read_text())
-    assert set(m) == set(metrics.KEYS) and all(len(v) == 2 for v in m.values())
+    assert set(m) == set(metrics.KEYS) | {"joints"} and all(len(v) == 2 for v in m.values())
+    assert m["joints"] == ["joint1", "joint2"]
     header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert header[:3] == ["t", "q1", "q2"] and "D_hat2" in header and header[-1] == "k32"

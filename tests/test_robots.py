@@ -1,0 +1,113 @@
+"""URDF robots in closed loop (issue 10): default scenarios of the UR5 and the Panda, their
+resolution to SPEC §8 names, the C loop against the Python/CasADi loop, settling on all cases, CLI."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ftsmc.runtime import robots, scenario
+from ftsmc.runtime.build import manifest
+from ftsmc.runtime.simulate import Trajectory, problem, run_c, run_python, simulate, to_trajectory
+
+ROBOTS = ("ur5", "panda")
+
+
+def _sines(sec, t):
+    w, a, b = (np.asarray(sec[k], float) for k in ("freq", "sin", "cos"))
+    off = np.asarray(sec["offset"], float)
+    return off[None, :] + (a[None] * np.sin(w[None] * t[:, None, None]) + b[None] * np.cos(w[None] * t[:, None, None])).sum(2)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_default_scenario_respects_the_urdf(robot):
+    """Limits = URDF <limit effort>; reference and initial states inside the joint limits (0.1 rad margin)."""
+    scen = scenario.load(robot=robot)
+    model = manifest()["models"][robot]
+    lim = model["limits"]
+    assert scen["model"] == robot and scenario.n_joints(scen) == model["n"]
+    assert scenario.tau_max(scen, model["n"]) == lim["effort"]
+    lo, hi = np.array(lim["lower"]) + 0.1, np.array(lim["upper"]) - 0.1
+    qd = _sines(scen["reference"], np.linspace(0, scen["horizon"], 20001))
+    assert np.all(qd >= lo) and np.all(qd <= hi)
+    assert len(scen["cases"]) == 5
+    for c in scen["cases"]:
+        assert np.all(np.array(c["q0"]) >= lo) and np.all(np.array(c["q0"]) <= hi)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_scale_multiplies_each_body_and_keeps_it_physical(robot):
+    scen = scenario.load(robot=robot)
+    model = manifest()["models"][robot]
+    nominal, plant = scenario.controller_values(scen, "proposed"), scenario.plant_values(scen)
+    scale = scen["plant"]["scale"]
+    assert set(scale) <= set(robots.bodies(robot)) and len(set(scale.values())) > 1
+    for body in robots.bodies(robot):
+        v = [plant[f"{body}.{k}"] for k in robots.INERTIAL]
+        v0 = [model["defaults"][f"{body}.{k}"] for k in robots.INERTIAL]
+        assert [nominal[f"{body}.{k}"] for k in robots.INERTIAL] == v0
+        np.testing.assert_allclose(v, np.array(v0) * scale.get(body, 1.0), rtol=1e-15)
+        m, c = v[0], np.array(v[1:4]) / v[0]
+        I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])
+        Ic = I - m * (c @ c * np.eye(3) - np.outer(c, c))              # about the centre of mass
+        ev = np.linalg.eigvalsh(Ic)
+        assert m > 0 and ev.min() > 0 and ev.max() <= ev.sum() - ev.max() + 1e-12   # triangle inequality
+    for i, j in enumerate(model["joints"]):
+        assert plant[f"Fc.{j}"] == scen["plant"]["Fc"][i] and plant[f"Fv.{j}"] == scen["plant"]["Fv"][i]
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_c_loop_equals_python_casadi_loop_bit_for_bit(robot):
+    """The same discrete scheme twice: ctypes C loop and the Python loop over the CasADi Functions,
+    with limits low enough to bind on several joints (SPEC §9)."""
+    n = manifest()["models"][robot]["n"]
+    scen = scenario.load(robot=robot, overrides=["horizon=0.04", "log_every=1",
+                                                 f"limits.tau_max={[5.0] * (n - 1) + [0.05]}"])
+    for controller in ("proposed", "nftsmc"):
+        prob = problem(scen, controller, 5)
+        c, py = run_c(prob), run_python(prob)
+        tr = to_trajectory(prob, c, 5)
+        assert np.any(np.abs(tr.tau) == 5.0) and np.any(np.abs(tr.tau[:, -1]) == 0.05)
+        assert c.shape == py.shape and np.array_equal(c, py), np.abs(c - py).max()
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def five_cases(request):
+    scen = scenario.load(robot=request.param, overrides=["log_every=1"])
+    return scen, [simulate(scen, "proposed", k) for k in range(1, 6)]
+
+
+def test_proposed_settles_every_joint_on_every_case(five_cases):
+    from ftsmc.runtime import metrics
+    scen, trajs = five_cases
+    tol, tau_max = scen["settle_tol"], np.array(scenario.tau_max(scen, trajs[0].q.shape[1]))
+    for tr in trajs:
+        st = metrics.compute(tr, tol)["settling_time"]
+        assert None not in st and max(st) < 1.5, st
+        assert np.abs(tr.e1[tr.t > 1.5]).max() < tol
+        assert np.all(np.abs(tr.tau) <= tau_max)
+
+
+def test_cli_simulate_robot_writes_joint_names(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "simulate", "--robot", "panda", "--set",
+                        "horizon=0.2", "--out", str(tmp_path), "--no-figures"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["joints"] == manifest()["models"]["panda"]["joints"] and len(m["IAE"]) == 7
+    header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:8] == ["t"] + [f"q{j}" for j in range(1, 8)] and header[-1] == "k37"
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--robot", "ur6"], "--robot must be one of panda, ur5"),
+    (["--robot", "ur5", "--set", "plant.scale.wrist_4_link=1.1"], "plant.scale.wrist_4_link"),
+    (["--robot", "ur5", "--set", "plant.scale.wrist_3_link=-1"], "plant.scale.wrist_3_link must be > 0"),
+    (["--robot", "ur5", "--set", "nominal.m=[1.0]"], "unknown scenario key 'nominal.m'"),
+    (["--robot", "panda", "--set", "plant.Fc=[0.1, 0.1]"], "plant.Fc must be a list of 7 numbers"),
+    (["--robot", "panda", "--set", "plant.vs=0"], "plant.vs must be > 0"),
+])
+def test_cli_robot_bad_input_one_line_exit_2(tmp_path, args, needle):
+    r = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "simulate", *args, "--out", str(tmp_path / "o"),
+                        "--no-figures"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and needle in r.stderr, r.stderr
