@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from . import files, metrics, scenario
 from .build import manifest
-from .simulate import CONTROLLER_IDS, Trajectory, simulate
+from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, simulate
 
 MARKER = ".ftsmc-run"             # lists the files a run wrote into --out (runtime.files)
 FULL_RATE_LOG_BYTES = 2**28       # above this, metrics use the log_every-decimated log
@@ -26,6 +26,8 @@ def _add_common(p):
     p.add_argument("--scenario", type=Path, default=None, help="TOML file merged over the default (SPEC §5)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one field, e.g. --set gains.kap1=10 (repeatable)")
+    p.add_argument("--plant", default="generated", metavar="|".join(PLANTS),
+                   help="true plant: generated (RK4 of the generated dynamics, default) or mujoco (URDF robots)")
     p.add_argument("--robot", default=None, metavar="NAME",
                    help="a generated URDF robot (ur5, panda): its default scenario runtime/scenarios/NAME.toml")
     p.add_argument("--out", required=True, help="output folder (new, empty, or a previous run's)")
@@ -55,9 +57,9 @@ def _full_rate(scen: dict) -> bool:
     return n_steps * (1 + 8 * scenario.n_joints(scen)) * 8 <= FULL_RATE_LOG_BYTES
 
 
-def _run(scen: dict, controller: str, case: int) -> tuple[Trajectory, dict]:
+def _run(scen: dict, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
     """One run and its metrics; the returned trajectory is at the rate the metrics used."""
-    traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case)
+    traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case, plant=plant)
     m = metrics.compute(traj, scen.get("settle_tol", 1e-3))
     m["joints"] = manifest()["models"][scen["model"]]["joints"]      # column j of q, tau, ...
     return traj, m
@@ -113,11 +115,12 @@ def run_simulate(args) -> int:
     trajs, results = [], {}
     with stage:
         for case in tqdm(cases, desc=f"simulate {args.controller}", unit="run", disable=len(cases) == 1):
-            traj, m = _run(scen, args.controller, case)
+            traj, m = _run(scen, args.controller, case, args.plant)
             sub = "" if len(cases) == 1 else f"case{case}/"
             kept = _decimate(traj, _every(traj, scen))
             write_csv(kept, stage.path(sub + "trajectory.csv"))
             stage.write(sub + "metrics.json", files.json_text(m))
+            stage.write(sub + "plant.json", files.json_text(traj.plant))
             print_metrics(f"{args.controller}, case {case}:", m)
             trajs.append(kept)
             results[case] = m
@@ -143,14 +146,14 @@ def _case(text: str, ncase: int) -> int:
     return k
 
 
-def comparison(scen: dict, progress: bool = True) -> tuple[dict, dict]:
+def comparison(scen: dict, progress: bool = True, plant: str = "generated") -> tuple[dict, dict]:
     """Every controller on every case: ({cid: {case: metrics}}, {cid: {case: Trajectory}})."""
     ncase = len(scen["cases"])
     runs = [(c, k) for c in CONTROLLER_IDS for k in range(1, ncase + 1)]
     table: dict = {c: {} for c in CONTROLLER_IDS}
     trajs: dict = {c: {} for c in CONTROLLER_IDS}
     for cid, case in tqdm(runs, desc="compare", unit="run", disable=not progress):
-        traj, m = _run(scen, cid, case)
+        traj, m = _run(scen, cid, case, plant)
         table[cid][case], trajs[cid][case] = m, _decimate(traj, _every(traj, scen))
     return table, trajs
 
@@ -174,7 +177,8 @@ def run_compare(args) -> int:
     _case(str(args.case), len(scen.get("cases", [])))
     stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc compare"})
     with stage:
-        table, trajs = comparison(scen)
+        table, trajs = comparison(scen, plant=args.plant)
+        stage.write("plant.json", files.json_text(trajs["proposed"][1].plant))     # the same for every run
         header, rows = table_rows(table, args.case)
         with open(stage.path("table.csv"), "w", newline="") as f:
             w = csv.writer(f)

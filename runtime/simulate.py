@@ -7,7 +7,7 @@ runs in Python over the serialized CasADi Functions (slower, same numbers).
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -41,6 +41,7 @@ class Trajectory:
     D_hat: np.ndarray
     k3: np.ndarray | None      # adaptive gain (AFTDO only)
     dt: float                  # time between rows
+    plant: dict | None = None  # {"engine": "generated"|"mujoco", "entries": {SPEC §8 name: value}} as simulated
 
     @property
     def e1(self) -> np.ndarray:
@@ -277,14 +278,33 @@ def to_trajectory(prob: Problem, log: np.ndarray, case: int) -> Trajectory:
                       cols(6), k3, prob.h * prob.log_every)
 
 
+PLANTS = ("generated", "mujoco")
+
+
+def plant_entries(prob: Problem) -> dict[str, float]:
+    """The true plant's parameters of a run by name (arm, then friction), as the generated plant gets them."""
+    fwd = function_entry(f"{prob.model}_dynamics_forward")
+    names = fwd["inputs"][3]["entries"] + fwd["inputs"][4]["entries"]
+    return {n: float(v) for n, v in zip(names, np.concatenate([prob.p_plant, prob.p_fric]))}
+
+
 def simulate(scen: dict | None = None, controller: str = "proposed", case: int = 1,
-             backend: str = "auto") -> Trajectory:
-    """Run one closed loop. ``backend``: "c", "python" (CasADi Functions) or "auto" (C if a compiler exists)."""
+             backend: str = "auto", plant: str = "generated") -> Trajectory:
+    """Run one closed loop. ``backend``: "c", "python" (CasADi Functions) or "auto" (C if a compiler
+    exists). ``plant``: "generated" (RK4 of the generated forward dynamics) or "mujoco" (a URDF
+    robot simulated by MuJoCo, runtime.mujoco_plant; the controller is the same generated C step)."""
     scen = scenario_mod.load() if scen is None else scen
+    if plant not in PLANTS:
+        raise ValueError(f"--plant must be generated or mujoco (got {plant!r})")
     prob = problem(scen, controller, case)
     if backend not in ("auto", "c", "python"):
         raise ValueError(f"backend must be auto, c or python (got {backend!r})")
-    if backend == "auto":
+    if plant == "mujoco":
+        if manifest()["models"][prob.model].get("source") != "urdf":
+            raise ValueError(f"--plant mujoco needs a URDF robot (model {prob.model} is planar; try --robot ur5)")
+        from . import mujoco_plant
+        log, entries = mujoco_plant.run(prob)
+    elif backend == "auto":
         try:
             log = run_c(prob)
         except BuildError as e:
@@ -293,4 +313,6 @@ def simulate(scen: dict | None = None, controller: str = "proposed", case: int =
             log = run_python(prob)
     else:
         log = run_c(prob) if backend == "c" else run_python(prob)
-    return to_trajectory(prob, log, case)
+    if plant == "generated":
+        entries = plant_entries(prob)
+    return replace(to_trajectory(prob, log, case), plant={"engine": plant, "model": prob.model, "entries": entries})

@@ -1,0 +1,194 @@
+"""``--plant mujoco``: the true plant simulated by MuJoCo, an engine ftsmc did not write.
+
+MuJoCo loads the model's URDF (generated/<m>/<m>.urdf) with visuals and collisions stripped and
+locked joints made fixed (fixed links are fused into their moving body, as derive/robots merges
+them); contacts, joint limits and every constraint are off, MuJoCo's own damping, armature,
+friction loss and stiffness are zero. The true plant's 10 inertial entries per body (SPEC §8:
+m, m·c, inertia about the body origin) are converted to MuJoCo's mass, centre of mass and principal
+inertia about it, and written into the compiled model. MuJoCo integrates with its RK4 at h with
+tau held (``qfrc_applied``); friction Fc tanh(q'/vs) + Fv q' and the disturbance tau_d(t) enter
+through the passive-force callback, which MuJoCo's RK4 calls at every stage with that stage's
+velocity and time (t, t + h/2, t + h/2, t + h: the stage times of the generated plant's RK4).
+The controller is the generated C step, called through ctypes (runtime.build.CFunction).
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from .build import CFunction, function_entry, generated_dir, manifest
+from .simulate import Problem, SimulationError, _k3_index, _sines_eval, initial_state
+
+INSTALL = "--plant mujoco needs MuJoCo: install ftsmc[mujoco] (pip install 'ftsmc[mujoco]')"
+INERTIAL = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+
+
+def require():
+    """The mujoco module, or a ValueError saying in one line how to install it."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ValueError(INSTALL) from None
+    return mujoco
+
+
+def urdf_text(model: str) -> str:
+    """The model's URDF for MuJoCo: no visual/collision/transmission elements, locked joints fixed,
+    no mimic tags, and compiler options (fuse fixed links, keep the file's inertia)."""
+    entry = manifest()["models"][model]
+    root = ET.fromstring((generated_dir() / entry["urdf"]).read_text())
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for el in link.findall(tag):
+                link.remove(el)
+    for tag in ("transmission", "gazebo"):
+        for el in root.findall(tag):
+            root.remove(el)
+    locked = entry.get("locked", {})
+    for joint in root.iter("joint"):
+        name = joint.get("name")
+        if name in locked:
+            if locked[name] != 0.0:
+                raise ValueError(f"--plant mujoco: locked joint {name} at {locked[name]} (only 0 is supported)")
+            joint.set("type", "fixed")
+            for tag in ("mimic", "limit", "axis", "dynamics"):
+                for el in joint.findall(tag):
+                    joint.remove(el)
+    mj = ET.SubElement(root, "mujoco")
+    ET.SubElement(mj, "compiler", {"fusestatic": "true", "discardvisual": "true", "balanceinertia": "true",
+                                   "angle": "radian"})
+    return ET.tostring(root, encoding="unicode")
+
+
+def to_mujoco(v) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """10 entries (m, m c, I about the origin) -> (mass, com, principal moments, quat w x y z of the axes)."""
+    m, c = float(v[0]), np.asarray(v[1:4], float) / float(v[0])
+    I0 = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]], float)
+    Ic = I0 - m * (c @ c * np.eye(3) - np.outer(c, c))              # parallel axis theorem
+    lam, R = np.linalg.eigh(Ic)
+    if np.linalg.det(R) < 0:
+        R[:, 0] = -R[:, 0]
+    return m, c, lam, _quat(R)
+
+
+def from_mujoco(m: float, c, lam, quat) -> list[float]:
+    """The inverse of :func:`to_mujoco` (for plant.json: what MuJoCo simulated, in SPEC §8 entries)."""
+    R = _rot(np.asarray(quat, float))
+    c = np.asarray(c, float)
+    I0 = R @ np.diag(lam) @ R.T + m * (c @ c * np.eye(3) - np.outer(c, c))
+    return [m, *(m * c), I0[0, 0], I0[0, 1], I0[1, 1], I0[0, 2], I0[1, 2], I0[2, 2]]
+
+
+def _quat(R: np.ndarray) -> np.ndarray:
+    import mujoco
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
+    return q
+
+
+def _rot(q: np.ndarray) -> np.ndarray:
+    import mujoco
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q / np.linalg.norm(q))
+    return R.reshape(3, 3)
+
+
+class Plant:
+    """The compiled MuJoCo model of ``model`` with the true plant's parameters written in."""
+
+    def __init__(self, model: str, p_plant: np.ndarray, h: float):
+        mujoco = require()
+        self.mujoco, entry = mujoco, manifest()["models"][model]
+        self.model = model
+        arm = entry["arm_params"]
+        try:
+            m = mujoco.MjModel.from_xml_string(urdf_text(model))
+        except ValueError as e:
+            raise ValueError(f"--plant mujoco: MuJoCo cannot load {entry['urdf']}: {e}") from None
+        self.bodies = list(dict.fromkeys(n.rsplit(".", 1)[0] for n in arm if "." in n))
+        self.body_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in self.bodies]
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in entry["joints"]]
+        if min(self.body_ids + jids) < 0 or m.nv != entry["n"]:
+            raise ValueError(f"--plant mujoco: MuJoCo's model of {model} has {m.nv} dofs and bodies "
+                             f"{[m.body(i).name for i in range(m.nbody)]}; expected the chain {self.bodies}")
+        self.qadr = np.array([m.jnt_qposadr[j] for j in jids])
+        self.vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        values = dict(zip(arm, p_plant))
+        for b, bid in zip(self.bodies, self.body_ids):
+            mass, com, lam, quat = to_mujoco([values[f"{b}.{k}"] for k in INERTIAL])
+            m.body_mass[bid], m.body_ipos[bid], m.body_inertia[bid], m.body_iquat[bid] = mass, com, lam, quat
+        m.opt.gravity[:] = values["g"] * np.asarray(entry["gravity"], float)
+        m.opt.timestep = h
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        m.jnt_limited[:] = 0
+        m.jnt_stiffness[:] = 0.0
+        for field in ("dof_damping", "dof_armature", "dof_frictionloss"):
+            getattr(m, field)[:] = 0.0
+        self.m, self.d = m, mujoco.MjData(m)
+        mujoco.mj_setConst(m, self.d)
+
+    def entries(self) -> dict[str, float]:
+        """SPEC §8 name -> value of what MuJoCo simulates (converted back from its model)."""
+        m, out = self.m, {}
+        for b, bid in zip(self.bodies, self.body_ids):
+            v = from_mujoco(float(m.body_mass[bid]), m.body_ipos[bid], m.body_inertia[bid], m.body_iquat[bid])
+            out.update({f"{b}.{k}": float(x) for k, x in zip(INERTIAL, v)})
+        out["g"] = float(-m.opt.gravity[2])
+        return out
+
+
+def run(prob: Problem, progress=None) -> tuple[np.ndarray, dict]:
+    """The closed loop of SPEC §5 with MuJoCo as the plant; returns (log as simulate.run_c, plant entries)."""
+    mujoco = require()
+    plant = Plant(prob.model, prob.p_plant, prob.h)
+    m, d = plant.m, plant.d
+    nq, h = prob.nq, prob.h
+    step = CFunction(f"{prob.model}_{prob.controller}_step")
+    fwd = CFunction(f"{prob.model}_dynamics_forward")
+    fric = function_entry(f"{prob.model}_dynamics_forward")["inputs"][4]["entries"]
+    pf = dict(zip(fric, prob.p_fric))
+    joints = manifest()["models"][prob.model]["joints"]
+    Fc = np.array([pf[f"Fc.{j}"] for j in joints])
+    Fv = np.array([pf[f"Fv.{j}"] for j in joints])
+    vs = pf["vs"]
+    zero_f = np.zeros(len(prob.p_fric))
+    zero_f[nq] = 1.0
+    k3i = _k3_index(prob.model, prob.controller)
+    vadr, qadr = plant.vadr, plant.qadr
+
+    def passive(model, data):          # at every RK4 stage: tau_d(t) - F(q') of that stage
+        v = data.qvel[vadr]
+        data.qfrc_passive[vadr] += _sines_eval(*prob.dist, nq, data.time)[0] - (Fc * np.tanh(v / vs) + Fv * v)
+
+    d.qpos[qadr], d.qvel[vadr] = prob.q0, prob.dq0
+    x = initial_state(prob)
+    rows = []
+    old = mujoco.get_mjcb_passive()
+    mujoco.set_mjcb_passive(passive)
+    try:
+        for k in range(prob.n_steps):
+            t = k * h
+            d.time = t
+            q, dq = d.qpos[qadr].copy(), d.qvel[vadr].copy()
+            qd, dqd, ddqd = _sines_eval(*prob.ref, nq, t)
+            tau, xn, s, dhat, tau_cmd = (np.ravel(v) for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
+            if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
+                raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s")
+            d.qfrc_applied[vadr] = tau
+            if k % prob.log_every == 0:
+                mujoco.mj_forward(m, d)                                  # true q'' at (t, q, q', tau)
+                D = d.qacc[vadr] - np.ravel(fwd(q, dq, tau, prob.p_nom, zero_f)[0])
+                rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, dhat] + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
+                if progress and k % (prob.log_every * 1000) == 0:
+                    progress(k / prob.n_steps)
+            x = xn
+            mujoco.mj_step(m, d)
+            if not np.all(np.isfinite(d.qvel)):
+                raise SimulationError(f"{prob.controller}: MuJoCo state not finite at t = {t:.4f} s")
+    finally:
+        mujoco.set_mjcb_passive(old)
+    entries = plant.entries()
+    entries.update({n: float(v) for n, v in zip(fric, prob.p_fric)})
+    return np.array(rows), entries
