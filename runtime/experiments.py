@@ -172,6 +172,20 @@ def table_rows(table: dict, case: int) -> tuple[list[str], list[list]]:
     return header, rows
 
 
+def joint_tables(table: dict, case: int, joints: list[str]) -> list[str]:
+    """Table II for many joints: one Markdown table per index, controllers x joints (+ worst)."""
+    md = [f"Case {case}; joints: " + ", ".join(f"{j + 1} = {name}" for j, name in enumerate(joints)), ""]
+    for key in metrics.KEYS:
+        md += [f"**{key}**", "", "| controller | " + " | ".join(str(j + 1) for j in range(len(joints))) + " | max |",
+               "|---|" + "---:|" * (len(joints) + 1)]
+        for cid, per_case in table.items():
+            v = per_case[case][key]
+            worst = None if None in v else max(v)
+            md.append(f"| {cid} | " + " | ".join(_fmt(x) for x in v) + f" | {_fmt(worst)} |")
+        md.append("")
+    return md
+
+
 def run_compare(args) -> int:
     scen = _load(args)
     _case(str(args.case), len(scen.get("cases", [])))
@@ -184,8 +198,12 @@ def run_compare(args) -> int:
             w = csv.writer(f)
             w.writerow(header)
             w.writerows([[r[0]] + ["" if v is None else f"{v:.6g}" for v in r[1:]] for r in rows])
-        md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
+        joints = manifest()["models"][scen["model"]]["joints"]
+        if len(joints) <= 3:
+            md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
+        else:
+            md = joint_tables(table, args.case, joints)
         st = ["", "Settling time (s, max over joints) per case:", "",
               "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " |",
               "|---|" + "---|" * len(table["proposed"])]
@@ -198,5 +216,9 @@ def run_compare(args) -> int:
         if not args.no_figures:
             figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
                             scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})
+            if len(joints) > 3:                     # one panel for all joints: norms over them
+                from .plots_robots import norm_figures
+                figs += norm_figures({c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
+                                     scen.get("settle_tol", 1e-3), scenario.tau_max(scen, len(joints)), joints)
             print(f"{len(figs)} figures in {stage.folder}")
     return 0

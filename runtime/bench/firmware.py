@@ -1,4 +1,5 @@
-"""Firmware figures of the exported controller on an emulated Cortex-M4F (QEMU mps2-an386).
+"""Firmware figures of the exported controller on an emulated Cortex-M4F (QEMU mps2-an386) and,
+for the URDF robots, Cortex-M7 with its double-precision FPU (QEMU mps2-an500).
 
 Also the pieces the firmware test shares: a recorded closed-loop trajectory (CasADi Functions
 from generated/, SPEC §5 "one sample"), a C harness that replays it through ``ftsmc_step`` and
@@ -22,9 +23,17 @@ import numpy as np
 from .. import build, export, scenario
 
 CLOCK_MHZ = 168.0          # STM32F4-class Cortex-M4F
+M7_CLOCK_MHZ = 216.0       # STM32F7-class Cortex-M7 (fpv5-d16 double-precision FPU)
+CORES = {"m4f": "mps2-an386", "m7": "mps2-an500"}      # bundle Makefile CORE -> QEMU machine
+ROBOTS = ("ur5", "panda")
 BENCH_SAMPLES = 50         # steps traced per configuration
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config",
         "enable=on,target=native"]
+
+
+def qemu(core: str = "m4f") -> list[str]:
+    """The QEMU command line of a core's board (semihosting console)."""
+    return [QEMU[0], "-M", CORES[core]] + QEMU[3:]
 ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
 SECTION = "## Firmware (Cortex-M4F, QEMU mps2-an386)"
 
@@ -44,7 +53,7 @@ def missing_tools(arm: bool = True) -> list[str]:
 
 # --- recorded closed loop ----------------------------------------------------------------------
 def record_trajectory(n: int = 400, controller: str = "proposed", case: int = 1,
-                      scenario_path=None) -> dict:
+                      scenario_path=None, robot: str | None = None, overrides=()) -> dict:
     """The first ``n`` samples of the closed loop of SPEC §5 from initial ``case`` (1-based).
 
     Runs :func:`ftsmc.runtime.simulate.run_python` (generated step and ``dynamics_forward``
@@ -55,7 +64,7 @@ def record_trajectory(n: int = 400, controller: str = "proposed", case: int = 1,
     from dataclasses import replace
 
     from .. import simulate
-    prob = replace(simulate.problem(scenario.load(scenario_path), controller, case), n_steps=n)
+    prob = replace(simulate.problem(scenario.load(scenario_path, overrides, robot=robot), controller, case), n_steps=n)
     f = build.load_function(f"{prob.model}_{controller}_step")
     keys = ("q", "dq", "qd", "dqd", "ddqd", "tau", "s", "d_hat")
     out = {k: [] for k in keys}
@@ -68,7 +77,8 @@ def record_trajectory(n: int = 400, controller: str = "proposed", case: int = 1,
 
     simulate.run_python(prob, step=step)
     rec = {k: np.array(v) for k, v in out.items()}
-    rec.update(q0=prob.q0.copy(), dq0=prob.dq0.copy(), p=prob.p_ctrl.copy(), h=prob.h)
+    rec.update(q0=prob.q0.copy(), dq0=prob.dq0.copy(), p=prob.p_ctrl.copy(), h=prob.h, tau_max=prob.tau_max.copy(),
+               model=prob.model)
     return rec
 
 
@@ -247,9 +257,11 @@ def parse_output(text: str, precision: str) -> dict:
 
 
 # --- build and run -----------------------------------------------------------------------------
-def make(bundle: Path, target: str, main: Path, build: str, extra_cflags: str = "-Werror") -> subprocess.CompletedProcess:
-    """``make target`` in the bundle with MAIN and BUILD; raises with the compiler output on failure."""
-    cmd = ["make", "-C", str(bundle), target, f"MAIN={main}", f"BUILD={build}", f"EXTRA_CFLAGS={extra_cflags}"]
+def make(bundle: Path, target: str, main: Path, build: str, extra_cflags: str = "-Werror",
+         core: str = "m4f") -> subprocess.CompletedProcess:
+    """``make target`` in the bundle with MAIN, BUILD and CORE; raises with the compiler output on failure."""
+    cmd = ["make", "-C", str(bundle), target, f"MAIN={main}", f"BUILD={build}", f"EXTRA_CFLAGS={extra_cflags}",
+           f"CORE={core}"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
@@ -269,9 +281,9 @@ def run_host(bundle: Path, build: str) -> str:
                           check=True, timeout=60).stdout
 
 
-def run_qemu(elf: Path, timeout: float = 120) -> str:
+def run_qemu(elf: Path, timeout: float = 120, core: str = "m4f") -> str:
     """Run the firmware; QEMU 7.2 writes the semihosting console (SYS_WRITE0) to stderr."""
-    proc = subprocess.run(QEMU + ["-kernel", str(elf)], capture_output=True, text=True,
+    proc = subprocess.run(qemu(core) + ["-kernel", str(elf)], capture_output=True, text=True,
                           stdin=subprocess.DEVNULL, timeout=timeout)
     if proc.returncode != 0:
         raise RuntimeError(f"QEMU exited with {proc.returncode}:\n{proc.stderr[-2000:]}")
@@ -312,7 +324,7 @@ def size_berkeley(path: Path) -> tuple[int, int, int]:
     return int(text), int(data), int(bss)
 
 
-def count_step_instructions(elf: Path, timeout: float = 600) -> list[int]:
+def count_step_instructions(elf: Path, timeout: float = 600, core: str = "m4f") -> list[int]:
     """Exact guest instructions of each ftsmc_step call, from QEMU's execution trace.
 
     ``-singlestep`` makes every translation block one instruction and ``-d nochain,exec`` logs
@@ -321,7 +333,7 @@ def count_step_instructions(elf: Path, timeout: float = 600) -> list[int]:
     so it includes everything ftsmc_step calls (generated code, libm, soft-float helpers).
     """
     entry = symbols(elf)["ftsmc_step"]
-    cmd = QEMU + ["-kernel", str(elf), "-singlestep", "-d", "nochain,exec", "-D", "/dev/stdout"]
+    cmd = qemu(core) + ["-kernel", str(elf), "-singlestep", "-d", "nochain,exec", "-D", "/dev/stdout"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             stdin=subprocess.DEVNULL, text=True)
     counts, counting, n, ret, prev = [], False, 0, -1, -1
@@ -349,26 +361,46 @@ def count_step_instructions(elf: Path, timeout: float = 600) -> list[int]:
 
 
 # --- figures -----------------------------------------------------------------------------------
-def _variant(traj: dict, work: Path, precision: str, baked: bool, samples: int, say) -> dict:
-    bundle = export.export_bundle(work / f"{precision}_{'baked' if baked else 'runtime'}",
-                                  "proposed", precision, baked)
+def _variant(traj: dict, work: Path, precision: str, baked: bool, samples: int, say,
+             robot: str | None = None, core: str = "m4f") -> dict:
+    bundle = export.export_bundle(work / f"{robot or 'arm2pm'}_{precision}_{'baked' if baked else 'runtime'}_{core}",
+                                  "proposed", precision, baked, robot=robot)
     main = bundle / "bench_harness.c"
     main.write_text(harness_c(traj, precision, n=samples, nonfinite=False))
-    make(bundle, "arm", main, "build/fw")
-    make(bundle, "arm", main, "build/null", "-Werror -DHARNESS_NULL")
+    make(bundle, "arm", main, "build/fw", core=core)
+    make(bundle, "arm", main, "build/null", "-Werror -DHARNESS_NULL", core=core)
     elf, null = arm_elf(bundle, "build/fw"), arm_elf(bundle, "build/null")
     full, base = size_berkeley(elf), size_berkeley(null)
     step_sym = next(p for p in (bundle / "src").glob("*_step*.c"))
     obj = bundle / "build" / "fw" / "arm" / (step_sym.stem + ".o")
-    say(f"  tracing {samples} steps ({precision}, {'baked' if baked else 'runtime'} parameters) ...")
-    counts = count_step_instructions(elf)
+    say(f"  tracing {samples} steps ({robot or 'arm2pm'}, {precision}, {'baked' if baked else 'runtime'} "
+        f"parameters, {core}) ...")
+    counts = count_step_instructions(elf, core=core)
     mean = float(np.mean(counts))
+    clock = M7_CLOCK_MHZ if core == "m7" else CLOCK_MHZ
     return {"text": full[0] - base[0], "data": full[1] - base[1], "bss": full[2] - base[2],
             "step_object_text": size_berkeley(obj)[0], "firmware_text": full[0],
             "instructions_per_step": round(mean, 1), "instructions_min": int(min(counts)),
             "instructions_max": int(max(counts)), "steps_traced": len(counts),
             "us_per_step_168MHz": round(mean / CLOCK_MHZ, 2),
-            "double_math_symbols": len(double_math_symbols(elf)), "heap_symbols": len(heap_symbols(elf))}
+            "double_math_symbols": len(double_math_symbols(elf)), "heap_symbols": len(heap_symbols(elf)),
+            "soft_double_symbols": len([x for x in symbols(elf) if x.startswith("__aeabi_d")]),
+            "core": core, "clock_mhz": clock, "us_per_step": round(mean / clock, 2)}
+
+
+def robot_figures(samples: int = BENCH_SAMPLES, progress=None, robots=ROBOTS) -> dict:
+    """The proposed controller of each URDF robot: float on the Cortex-M4F and double on the
+    Cortex-M7, runtime and baked parameters, over the first ``samples`` samples of case 1 of the
+    robot's default scenario (its URDF torque limits in the bundle). robot -> build -> figures."""
+    say = progress or (lambda msg: None)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for robot in robots:
+            traj = record_trajectory(samples, robot=robot)
+            out[robot] = {f"{precision}_{'baked' if baked else 'runtime'}_{core}": _variant(
+                traj, Path(tmp), precision, baked, samples, say, robot, core)
+                for precision, core in (("float", "m4f"), ("double", "m7")) for baked in (False, True)}
+    return out
 
 
 def firmware_figures(samples: int = BENCH_SAMPLES, progress=None) -> dict:
@@ -378,7 +410,8 @@ def firmware_figures(samples: int = BENCH_SAMPLES, progress=None) -> dict:
     text/data/bss (bytes the controller adds to the linked firmware, libm included),
     ``step_object_text``, ``instructions_per_step`` (mean over the first ``samples`` samples of
     case 1), min/max, and ``us_per_step_168MHz`` = instructions / 168 MHz, a lower bound at one
-    cycle per instruction. Requires arm-none-eabi-gcc and qemu-system-arm.
+    cycle per instruction; key ``robots``: :func:`robot_figures` of the URDF robots that are
+    generated. Requires arm-none-eabi-gcc and qemu-system-arm.
     """
     say = progress or (lambda msg: None)
     missing = missing_tools()
@@ -391,6 +424,9 @@ def firmware_figures(samples: int = BENCH_SAMPLES, progress=None) -> dict:
             for baked in (False, True):
                 out[f"{precision}_{'baked' if baked else 'runtime'}"] = _variant(
                     traj, Path(tmp), precision, baked, samples, say)
+    robots = [r for r in ROBOTS if r in build.manifest()["models"]]
+    if robots:
+        out["robots"] = robot_figures(samples, say, robots)
     return out
 
 
@@ -398,14 +434,14 @@ def markdown(fig: dict) -> str:
     """The BENCHMARKS.md section (self-contained: says how it was produced)."""
     rows = ["| build | text (B) | data (B) | bss (B) | step object text (B) | instructions/step (min–max) | µs/step at 168 MHz (≥) |",
             "|---|---:|---:|---:|---:|---:|---:|"]
-    for key, f in fig.items():
+    for key, f in ((k, v) for k, v in fig.items() if k != "robots"):
         prec, kind = key.split("_")
         rows.append(f"| {prec}, {kind} parameters | {f['text']} | {f['data']} | {f['bss']} | "
                     f"{f['step_object_text']} | {f['instructions_per_step']:.0f} ({f['instructions_min']}–"
                     f"{f['instructions_max']}) | {f['us_per_step_168MHz']:.1f} |")
     n = next(iter(fig.values()))["steps_traced"]
     h_us = float(scenario.load()["h"]) * 1e6
-    share = {k: f["us_per_step_168MHz"] / h_us for k, f in fig.items()}
+    share = {k: f["us_per_step_168MHz"] / h_us for k, f in fig.items() if k != "robots"}
     budget = "; ".join(f"{k.replace('_', ', ')} {v:.0%}" for k, v in share.items())
     over = [k.replace("_", ", ") for k, v in share.items() if v > 1]
     verdict = (f"Over budget even at this bound: {'; '.join(over)}." if over else
@@ -438,6 +474,54 @@ built by the bundle's Makefile with arm-none-eabi-gcc `-O2 -mcpu=cortex-m4 -mthu
 - data: newlib's `impure_data`/`_impure_ptr` (reentrancy structure, for libm's `errno`).
 - The double builds run double math in software on the single-precision FPU (`__aeabi_d*`);
   the float builds call only float math (checked by `tests/test_firmware.py` on the linked ELF).
+""" + _robots_markdown(fig.get("robots"), h_us)
+
+
+PANDA_GOAL = 10_000        # guest instructions of the baked float step of the Panda on the M4F (issue 10)
+
+
+def _robots_markdown(robots: dict | None, h_us: float) -> str:
+    """The robots' table of the firmware section (issue 10)."""
+    if not robots:
+        return ""
+    rows = ["| robot | build | core | text (B) | data (B) | bss (B) | step object text (B) | instructions/step (min–max) | µs/step at clock (≥) | soft-double helpers |",
+            "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for robot, builds in robots.items():
+        for key, f in builds.items():
+            prec, kind, core = key.split("_")
+            rows.append(f"| {robot} | {prec}, {kind} parameters | {'Cortex-M7' if core == 'm7' else 'Cortex-M4F'} | "
+                        f"{f['text']} | {f['data']} | {f['bss']} | {f['step_object_text']} | "
+                        f"{f['instructions_per_step']:.0f} ({f['instructions_min']}–{f['instructions_max']}) | "
+                        f"{f['us_per_step']:.1f} at {f['clock_mhz']:.0f} MHz | {f['soft_double_symbols']} |")
+    lines = []
+    panda = robots.get("panda", {}).get("float_baked_m4f")
+    if panda:
+        met = panda["instructions_per_step"] <= PANDA_GOAL
+        lines.append(f"- **Goal** (issue 10): the Panda's baked float step on the M4F <= {PANDA_GOAL:,} instructions: "
+                     f"{panda['instructions_per_step']:.0f} (max {panda['instructions_max']}), "
+                     f"{'met' if met else 'NOT met'}; {panda['us_per_step']:.1f} µs at 168 MHz = "
+                     f"{panda['us_per_step'] / h_us:.0%} of h = {h_us:.0f} µs (lower bound).")
+    m7 = robots.get("panda", {}).get("double_runtime_m7")
+    if m7:
+        ok = m7["us_per_step"] <= h_us
+        lines.append(f"- **Goal**: a double build of the Panda on the Cortex-M7 within h = {h_us:.0f} µs at "
+                     f"{M7_CLOCK_MHZ:.0f} MHz (an STM32F7-class clock): runtime parameters {m7['instructions_per_step']:.0f} "
+                     f"instructions = {m7['us_per_step']:.1f} µs ({m7['us_per_step'] / h_us:.0%} of h, lower bound at one "
+                     f"instruction per cycle), {'met' if ok else 'NOT met'}.")
+    return f"""
+### URDF robots: UR5 (6 joints) and Panda (7 joints)
+
+Controller `proposed` of each robot, exported with `ftsmc export --robot NAME [--precision
+double] [--bake]` (the robot's default scenario, its URDF torque limits in `FTSMC_TAU_MAX`), float
+on the Cortex-M4F (`make arm`, QEMU mps2-an386) and double on the Cortex-M7 with its
+double-precision FPU (`make arm CORE=m7`: `-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard`,
+QEMU mps2-an500); instructions counted as above over the first {next(iter(next(iter(robots.values())).values()))['steps_traced']}
+samples of case 1 of the robot's closed loop. Clocks: 168 MHz for the M4F, {M7_CLOCK_MHZ:.0f} MHz for the M7.
+
+{chr(10).join(rows)}
+
+{chr(10).join(lines)}
+- soft-double helpers: `__aeabi_d*` symbols linked (0: every double operation is an FPU instruction).
 """
 
 

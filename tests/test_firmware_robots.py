@@ -1,0 +1,123 @@
+"""Firmware of the URDF robots (issue 10): `ftsmc export --robot NAME` bundles, the host double
+build against CasADi, the Cortex-M7 double build (QEMU mps2-an500, fpv5-d16) and the Cortex-M4F
+float build (QEMU mps2-an386) against the host double build over a recorded closed loop of the
+robot whose torque limits bind. Skips like tests/test_firmware.py when the tools are missing."""
+import os
+
+import numpy as np
+import pytest
+
+from ftsmc.runtime import build, export
+from ftsmc.runtime.bench import firmware as fb
+
+N_SAMPLES = 300           # 0.06 s of case 5 (the largest initial error): the transient
+ROBOTS = ("ur5", "panda")
+# limits low enough to bind on every joint during the transient (SPEC §9), exported into the bundle
+LIMITS = {"ur5": [30.0, 50.0, 12.0, 2.0, 1.2, 0.3], "panda": [20.0, 25.0, 20.0, 20.0, 1.0, 1.8, 0.2]}
+
+
+def _need(arm: bool):
+    missing = fb.missing_tools(arm)
+    if missing:
+        msg = f"firmware tools missing: {', '.join(missing)}"
+        if os.environ.get("FTSMC_REQUIRE_FIRMWARE_TOOLS") == "1":
+            pytest.fail(msg + " but FTSMC_REQUIRE_FIRMWARE_TOOLS=1")
+        pytest.skip(msg)
+
+
+def _overrides(robot):
+    return [f"limits.tau_max={LIMITS[robot]}"]
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def traj(robot):
+    return fb.record_trajectory(N_SAMPLES, case=5, robot=robot, overrides=_overrides(robot))
+
+
+@pytest.fixture(scope="module")
+def outputs(robot, traj, tmp_path_factory):
+    """(precision, target, core) -> parsed harness output, built lazily."""
+    root, made = tmp_path_factory.mktemp(f"fw_{robot}"), {}
+
+    def get(precision, target="host", core="m4f"):
+        key = (precision, target, core)
+        if key not in made:
+            folder = root / f"{precision}_{target}_{core}"
+            b = export.export_bundle(folder, "proposed", precision, robot=robot, overrides=_overrides(robot))
+            (b / "harness.c").write_text(fb.harness_c(traj, precision))
+            fb.make(b, target, b / "harness.c", "build", core=core)
+            if target == "host":
+                made[key] = fb.parse_output(fb.run_host(b, "build"), precision), None
+            else:
+                elf = fb.arm_elf(b, "build")
+                made[key] = fb.parse_output(fb.run_qemu(elf, core=core), precision), elf
+        return made[key]
+    return get
+
+
+def test_recorded_loop_saturates_every_joint(robot, traj):
+    tau, lim = np.array(traj["tau"]), np.array(LIMITS[robot])
+    assert np.all(np.abs(tau) <= lim)
+    assert np.all((np.abs(tau) == lim).any(axis=0)), "a limit never binds: the test would not exercise SPEC §9"
+    assert list(traj["tau_max"]) == LIMITS[robot]
+
+
+def test_bundle_has_the_robots_sizes_and_limits(robot, tmp_path):
+    b = export.export_bundle(tmp_path / "b", "proposed", "float", robot=robot)
+    h = (b / "include" / "ftsmc.h").read_text()
+    n = build.manifest()["models"][robot]["n"]
+    effort = build.manifest()["models"][robot]["limits"]["effort"]
+    assert f"#define FTSMC_NQ {n}" in h and f'#define FTSMC_MODEL "{robot}"' in h
+    assert all(f"{e!r}f" in (b / "src" / "ftsmc.c").read_text() + h for e in effort)
+
+
+def test_host_double_equals_casadi(traj, outputs):
+    _need(arm=False)
+    out, _ = outputs("double")
+    assert not out["rc"].any()
+    for k in ("tau", "s", "d_hat"):
+        ref = np.array(traj[k])
+        assert np.max(np.abs(out[k] - ref) / np.maximum(1.0, np.abs(ref))) <= 1e-12, k
+
+
+def test_cortex_m7_double_matches_host_double_in_hardware(outputs):
+    """Double on the M7's FPU (newlib libm) against glibc double: agreement to rounding, and no
+    software double in the ELF."""
+    _need(arm=True)
+    ref = outputs("double")[0]["tau"]
+    out, elf = outputs("double", "arm", "m7")
+    assert not out["rc"].any()
+    assert np.max(np.abs(out["tau"] - ref) / np.maximum(1.0, np.abs(ref))) <= 1e-12
+    assert not [s for s in fb.symbols(elf) if s.startswith("__aeabi_d")]
+    assert fb.heap_symbols(elf) == []
+
+
+def test_cortex_m4f_float_matches_host_double(robot, traj, outputs):
+    """Float firmware against the host double build with the tolerance of tests/test_firmware.py:
+    twice the input-rounding floor (the double step on float-rounded inputs) plus 64 float ulps
+    of the largest torque."""
+    _need(arm=True)
+    step = build.load_function(f"{robot}_proposed_step")
+    init = build.load_function(f"{robot}_proposed_init")
+    f32 = lambda v: np.asarray(v, np.float32).astype(float)   # noqa: E731
+    p, lim = f32(traj["p"]), f32(traj["tau_max"])
+    x = np.asarray(init(f32(traj["q0"]), f32(traj["dq0"]), p).full()).ravel()
+    tau_in = []
+    for i in range(N_SAMPLES):
+        args = [f32(traj[k][i]) for k in ("q", "dq", "qd", "dqd", "ddqd")]
+        tau, x, _, _, _ = (np.asarray(v.full()).ravel() for v in step(*args, x, p, lim))
+        tau_in.append(tau)
+    ref = outputs("double")[0]["tau"]
+    e_in = np.max(np.abs(np.array(tau_in) - ref))
+    tol = 2 * e_in + 64 * float(np.spacing(np.float32(np.max(np.abs(ref)))))
+    out, elf = outputs("float", "arm", "m4f")
+    assert not out["rc"].any()
+    err = np.max(np.abs(out["tau"] - ref))
+    print(f"{robot}: float M4F vs host double max |dtau| = {err:.3g} N m, floor {e_in:.3g}, tolerance {tol:.3g}")
+    assert err <= tol
+    assert fb.double_math_symbols(elf) == []
