@@ -186,7 +186,7 @@ def main(argv=None) -> int:
 def _main(ap, argv) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    from ftsmc.runtime.files import out_dir
+    from ftsmc.runtime.files import check_writable, out_dir
     if args.out is None and not args.check and (args.urdf or args.arm):
         asked = " ".join([f"--arm {a}" for a in args.arm or ()] + [f"--urdf {r['path']}" for r in args.urdf or ()])
         raise UsageError(f"{asked} is not the default model set ({' '.join(DEFAULT_ARMS)} and {', '.join(DEFAULT_ROBOTS)}): "
@@ -195,6 +195,8 @@ def _main(ap, argv) -> int:
     if not args.check and out.is_dir() and any(out.iterdir()) and not _is_generated(out):
         raise UsageError(f"--out {out} is not empty and holds no derive-all manifest.json (not written by derive-all); "
                          "choose an empty or new folder")
+    if not args.check:
+        check_writable(out)
     try:
         from ftsmc.runtime import scenario
         arms = []

@@ -33,6 +33,17 @@ def out_dir(value, option: str = "--out") -> Path:
     return path
 
 
+def check_writable(folder: Path, option: str = "--out") -> None:
+    """Fail early (before long work) when ``folder`` cannot be created or written: a temporary
+    folder is made and removed in its nearest existing ancestor."""
+    folder = Path(folder).absolute()
+    base = folder if folder.is_dir() else next(p for p in folder.parents if p.exists())
+    try:
+        Path(tempfile.mkdtemp(prefix=".ftsmc-probe-", dir=base)).rmdir()
+    except OSError as e:
+        raise OutputError(f"{option} {folder}: cannot write there ({e.strerror or type(e).__name__})") from None
+
+
 def write_atomic(path: Path, data: bytes | str) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename."""
     path = Path(path)

@@ -149,7 +149,7 @@ def test_derive_all_partial_model_set_refuses_the_package_folder():
     (["--out", ""], "--out must name a folder"),
     (["--check", "--scenario", "{dir}"], "cannot be read"),
     (["--out", "{dir}/g", "--arm", "50:dm"], "n_links must be <= 8"),
-    (["--out", "/proc/ftsmc-no"], "/proc/ftsmc-no"),
+    (["--out", "/proc/ftsmc-no"], "--out /proc/ftsmc-no: cannot write there"),
     (["--bogus"], "unrecognized arguments: --bogus"),
 ])
 def test_derive_all_bad_paths_one_line(tmp_path, args, needle):
