@@ -19,8 +19,9 @@ def norm_figures(trajs: dict, out_dir, settle_tol: float, tau_max, joints: list[
     tau_max = np.asarray(tau_max, float)
     fig = Figure(figsize=(12, 7.5), layout="constrained")
     ax = fig.subplots(2, 1, sharex=True)
-    for i, (cid, tr) in enumerate(trajs.items()):
-        kw = dict(color=controller_color(cid, i), lw=1.0, label=CONTROLLER_NAMES.get(cid, cid))
+    items = list(enumerate(trajs.items()))
+    for k, (i, (cid, tr)) in enumerate(reversed(items)):     # the first (proposed) drawn last, on top
+        kw = dict(color=controller_color(cid, i), lw=1.0, label=CONTROLLER_NAMES.get(cid, cid), zorder=2 + k)
         ax[0].plot(tr.t, np.abs(tr.e1).max(axis=1), **kw)
         ratio = np.abs(tr.tau) / np.where(np.isfinite(tau_max), tau_max, np.inf)
         ax[1].plot(tr.t, ratio.max(axis=1), **kw)
@@ -32,7 +33,10 @@ def norm_figures(trajs: dict, out_dir, settle_tol: float, tau_max, joints: list[
     ax[1].set_xlabel("t (s)")
     for a in ax:
         a.grid(True, alpha=0.3)
-        a.legend(fontsize=8, ncols=4, loc="upper right")
+        h, lab = a.get_legend_handles_labels()
+        order = sorted(range(len(lab)), key=lambda j: list(map(CONTROLLER_NAMES.get, trajs)).index(lab[j])
+                       if lab[j] in CONTROLLER_NAMES.values() else len(lab))
+        a.legend([h[j] for j in order], [lab[j] for j in order], fontsize=8, ncols=4, loc="upper right")
     case = next(iter(trajs.values())).case
     fig.suptitle(f"{len(trajs)} controllers, {len(joints)} joints ({', '.join(joints)}), case {case}", fontsize=10)
     path = Path(out_dir) / "fig19_compare_norms.png"

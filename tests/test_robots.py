@@ -111,3 +111,15 @@ def test_cli_robot_bad_input_one_line_exit_2(tmp_path, args, needle):
     r = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "simulate", *args, "--out", str(tmp_path / "o"),
                         "--no-figures"], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and needle in r.stderr, r.stderr
+
+
+def test_cli_compare_robot_tables_per_index_and_norm_figure(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "compare", "--robot", "ur5", "--set", "horizon=0.2",
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "table.md").read_text()
+    joints = manifest()["models"]["ur5"]["joints"]
+    assert all(f"**{k}**" in md for k in ("IAE", "ITAE", "ISV", "settling_time", "chattering", "observer_error"))
+    assert "| controller | 1 | 2 | 3 | 4 | 5 | 6 | max |" in md and all(j in md for j in joints)
+    assert (tmp_path / "fig19_compare_norms.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "plant.json").read_text())["engine"] == "generated"
