@@ -2,7 +2,7 @@
 with one sentence per missed goal saying by how much and what the measurement shows as the cause."""
 from __future__ import annotations
 
-from .harness import measured, not_measured
+from .harness import measured
 from .robots import ROBOTS
 
 GOALS = {"fd_robot_vs_recursive": 0.8, "fd_robot_vs_pinocchio": 8.0, "id_robot_vs_recursive": 1.0,
@@ -35,7 +35,8 @@ def goals(res: dict, goal) -> None:
 def _fmt(fig) -> str:
     """Fastest sample first (the figure the ratios use), then median and max."""
     if not measured(fig):
-        return (fig or not_measured("-")).get("not_measured", "not measured") if isinstance(fig, dict) else "–"
+        reason = fig.get("not_measured", "-") if isinstance(fig, dict) else "-"
+        return f"not measured: {reason}"
     return f"**{fig['min']:,.0f}** ({fig['median']:,.0f}, {fig['max']:,.0f})"
 
 
