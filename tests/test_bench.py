@@ -291,3 +291,14 @@ def test_agreement_times_only_contenders_that_agree():
     assert bench.robots.agreement({"a": good, "d": calls["d"]}, [[0]])[1] == []       # two that disagree
     assert bench.robots.agreement({"a": good, "c": calls["c"]}, [[0]])[1] == []
     assert bench.robots.agreement({"a": good, "b": good, "c": calls["c"]}, [[0]])[1] == ["a", "b"]
+
+
+def test_bench_takes_scenario_and_set(tmp_path):
+    """Like every run command: --set reaches the scenario (a mistyped key is one line, exit 2,
+    before anything is measured), --scenario names a file that must exist."""
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "bench", "--no-md", *a],
+                                    capture_output=True, text=True, timeout=120)
+    bad = run("--set", "gains.kapp1=3")
+    assert bad.returncode == 2 and "kapp1" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    missing = run("--scenario", str(tmp_path / "none.toml"))
+    assert missing.returncode == 2 and "none.toml" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import importlib
-import json
-import math
 import tempfile
 from pathlib import Path
 
+from .. import files
 from .. import scenario as scenario_mod
 from ..build import compiler, generated_dir
 from .derive_all import bench_derive
@@ -39,11 +38,13 @@ def bench_firmware(modes: Modes, enabled: bool) -> tuple[dict, str | None]:
     return fig, section
 
 
-def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True) -> tuple[dict, str | None]:
-    """Every figure (the ``--json`` document) and the firmware Markdown section, if measured."""
+def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True, scenario=None,
+            overrides=()) -> tuple[dict, str | None]:
+    """Every figure (the ``--json`` document) and the firmware Markdown section, if measured.
+    ``scenario``/``overrides`` change the scenario of the controller-step and closed-loop groups."""
     modes = Modes(quick)
     compiler()
-    scen = scenario_mod.load()
+    scen = scenario_mod.load(scenario, overrides)
     res = {"quick": quick, "machine": machine()}
     with tempfile.TemporaryDirectory(prefix="ftsmc-bench-") as tmp:
         work = Path(tmp)
@@ -62,18 +63,6 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True)
     return res, fw_section
 
 
-def _json_safe(x):
-    """The figures with non-finite floats as null (strict JSON; a failed check is also a
-    not_measured figure, so nothing is lost)."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    return x
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser("bench", help="benchmarks against peers, written into BENCHMARKS.md",
                               description=DESCRIPTION)
@@ -85,19 +74,21 @@ def register(subparsers) -> None:
     p.add_argument("--pinocchio", choices=("auto", "cxx", "python", "off"), default="auto",
                    help="Pinocchio contender: C++ harness (auto falls back to the Python binding), Python, off")
     p.add_argument("--no-firmware", action="store_true", help="skip the firmware figures")
+    p.add_argument("--scenario", type=Path, default=None,
+                   help="TOML file merged over the default (SPEC §5) for the step and closed-loop groups")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one scenario field, e.g. --set gains.kap1=10 (repeatable)")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
-    res, fw_section = run_all(args.quick, args.pinocchio, not args.no_firmware)
+    res, fw_section = run_all(args.quick, args.pinocchio, not args.no_firmware, args.scenario, args.set)
     if not args.no_md:
         text = markdown(res, fw_section, old_firmware_section(args.md))
-        tmp = args.md.with_name(f".{args.md.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(args.md)
+        files.write_atomic(args.md, text)
         say(f"wrote {args.md}")
     if args.json:
-        print(json.dumps(_json_safe(res), indent=1, sort_keys=True, allow_nan=False))
+        print(files.json_text(res), end="")
     else:
         for key, v in res["goals"].items():
             met = "not measured" if v["met"] is None else ("met" if v["met"] else "NOT met")
