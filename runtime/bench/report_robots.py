@@ -22,11 +22,11 @@ def goals(res: dict, goal) -> None:
     for r in ROBOTS:
         f, i = fd.get(r, {}), idn.get(r, {})
         goal(f"fd_{r}_vs_recursive", _ratio(f.get("ftsmc"), f.get("casadi_recursive")), GOALS["fd_robot_vs_recursive"],
-             "lower", f"{r}: generated forward / CasADi ABA (time ratio, <= 0.8)")
+             "lower", f"{r}: generated forward / CasADi ABA (time ratio, fastest samples, <= 0.8)")
         goal(f"fd_{r}_vs_pinocchio", _ratio(f.get("pinocchio_cxx"), f.get("ftsmc")), GOALS["fd_robot_vs_pinocchio"],
-             "higher", f"{r}: Pinocchio C++ aba / generated forward (speed-up, >= 8)")
+             "higher", f"{r}: Pinocchio C++ aba / generated forward (speed-up, fastest samples, >= 8)")
         goal(f"id_{r}_vs_recursive", _ratio(i.get("ftsmc"), i.get("casadi_recursive")), GOALS["id_robot_vs_recursive"],
-             "lower", f"{r}: generated inverse / CasADi RNEA (time ratio, <= 1)")
+             "lower", f"{r}: generated inverse / CasADi RNEA (time ratio, fastest samples, <= 1)")
     fig = d.get(SEVEN_DOF)
     goal("derive_7dof_s", fig["median"] if measured(fig) else None, GOALS["derive_7dof_s"], "lower",
          f"derive-all --urdf {SEVEN_DOF} (7 joints) with every controller (s, < 60)")
@@ -58,9 +58,12 @@ def _why(res: dict, key: str, g: dict) -> str | None:
     what = "forward" if kind == "fd" else "inverse"
     if key.endswith("pinocchio"):
         ours, pin = figs["ftsmc"]["min"], figs["pinocchio_cxx"]["min"]
+        rec = figs.get("casadi_recursive")
+        also = (f"; the recursive CasADi ABA, which does about the same arithmetic, takes {rec['min']:,.0f} ns"
+                if measured(rec) else "")
         return (f"- {r}, forward vs Pinocchio: {v:.1f}× faster than Pinocchio's C++ `aba` ({pin:,.0f} ns against "
                 f"{ours:,.0f} ns), short of {t:g}× by a factor {t / v:.2f}: the goal needs ≤ {pin / t:,.0f} ns "
-                f"per call, {ours / (pin / t):.2f}× less time than the generated code takes here.")
+                f"per call, {ours / (pin / t):.2f}× less time than the generated code takes here{also}.")
     base = "ABA" if kind == "fd" else "RNEA"
     med = (figs["ftsmc"]["median"] / figs["casadi_recursive"]["median"]
            if measured(figs.get("ftsmc")) and measured(figs.get("casadi_recursive")) else None)
