@@ -10,6 +10,7 @@ _COMMANDS = {
     "compare": "experiments",
     "export": "export",
     "bench": "bench",
+    "campaign": "campaign.cli",
 }
 
 

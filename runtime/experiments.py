@@ -60,7 +60,7 @@ def _full_rate(scen: dict) -> bool:
 def _run(scen: dict, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
     """One run and its metrics; the returned trajectory is at the rate the metrics used."""
     traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case, plant=plant)
-    m = metrics.compute(traj, scen.get("settle_tol", 1e-3))
+    m = metrics.compute(traj, scen.get("settle_tol", 1e-3), scenario.controller_values(scen, controller))
     m["joints"] = manifest()["models"][scen["model"]]["joints"]      # column j of q, tau, ...
     return traj, m
 
@@ -74,7 +74,7 @@ def _decimate(traj: Trajectory, k: int) -> Trajectory:
     sl = slice(None, None, k)
     return replace(traj, t=traj.t[sl], q=traj.q[sl], dq=traj.dq[sl], qd=traj.qd[sl], tau=traj.tau[sl],
                    s=traj.s[sl], D=traj.D[sl], D_hat=traj.D_hat[sl], k3=None if traj.k3 is None else traj.k3[sl],
-                   dt=traj.dt * k)
+                   dt=traj.dt * k, dqd=None if traj.dqd is None else traj.dqd[sl])
 
 
 def write_csv(traj: Trajectory, path: Path) -> None:
@@ -161,14 +161,14 @@ def comparison(scen: dict, progress: bool = True, plant: str = "generated") -> t
 def table_rows(table: dict, case: int) -> tuple[list[str], list[list]]:
     """Header and rows of Table II: controller, metrics per joint, worst settling time over the cases."""
     n = len(next(iter(table.values()))[case]["IAE"])
-    header = ["controller"] + [f"{k}_{j + 1}" for k in metrics.KEYS for j in range(n)] + ["settling_time_worst_case"]
+    header = ["controller"] + [f"{k}_{j + 1}" for k in metrics.TABLE_KEYS for j in range(n)] + ["settling_time_worst_case"]
     rows = []
     for cid, per_case in table.items():
         m = per_case[case]
         worst = [max(v) if None not in v else None
                  for v in [[pc["settling_time"][j] for pc in per_case.values()] for j in range(n)]]
         worst = None if None in worst else max(worst)
-        rows.append([cid] + [m[k][j] for k in metrics.KEYS for j in range(n)] + [worst])
+        rows.append([cid] + [m[k][j] for k in metrics.TABLE_KEYS for j in range(n)] + [worst])
     return header, rows
 
 

@@ -42,6 +42,7 @@ class Trajectory:
     k3: np.ndarray | None      # adaptive gain (AFTDO only)
     dt: float                  # time between rows
     plant: dict | None = None  # {"engine": "generated"|"mujoco", "entries": {SPEC §8 name: value}} as simulated
+    dqd: np.ndarray | None = None   # reference velocity (exact, from the reference's sines)
 
     @property
     def e1(self) -> np.ndarray:
@@ -219,6 +220,13 @@ def run_c(prob: Problem) -> np.ndarray:
     return log
 
 
+def _sines_rate(K, spec, nq, t: np.ndarray) -> np.ndarray:
+    """d/dt of the sums of sines at every time of ``t`` (rows x nq): the reference velocity of a log."""
+    off, (w, a, b) = spec[:nq], spec[nq:nq * (1 + 3 * K)].reshape(3, nq, K)
+    wt = w[None] * t[:, None, None]
+    return (w[None] * (a[None] * np.cos(wt) - b[None] * np.sin(wt))).sum(-1)
+
+
 def _sines_eval(K, spec, nq, t):
     """sines() of loop.c at t, term by term in its order, so that both loops agree bit for bit."""
     off, (w, a, b) = spec[:nq], spec[nq:].reshape(3, nq, K)
@@ -274,8 +282,9 @@ def to_trajectory(prob: Problem, log: np.ndarray, case: int) -> Trajectory:
     n = prob.nq
     cols = lambda k: log[:, 1 + k * n:1 + (k + 1) * n]
     k3 = cols(7) if log.shape[1] > 1 + 7 * n else None
+    dqd = _sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
     return Trajectory(prob.controller, case, log[:, 0], cols(0), cols(1), cols(2), cols(3), cols(4), cols(5),
-                      cols(6), k3, prob.h * prob.log_every)
+                      cols(6), k3, prob.h * prob.log_every, dqd)
 
 
 PLANTS = ("generated", "mujoco")

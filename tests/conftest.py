@@ -90,3 +90,82 @@ def reference():
 def inputs():
     """The seeded random-input generator for manifest entries."""
     return random_inputs
+
+
+def sig(x, r):
+    return np.sign(x) * np.abs(x) ** r
+
+
+def numpy_closed_loop(scen, case=1, amp=1.0):
+    """SPEC §5 with the proposed controller, written from the spec alone (closed-form 2-link arm);
+    with ``limits.tau_max`` the applied torque is clipped and drives observer and plant (§9).
+    tau_d is SPEC §5's times ``amp``; rows: t, q, tau, s, D, D_hat, k3."""
+    tau_max = np.array(scen.get("limits", {}).get("tau_max", [np.inf, np.inf]), float)
+    g = scen["gains"]
+    h, n_steps = scen["h"], int(round(scen["horizon"] / scen["h"]))
+
+    def arm(m, l, grav):
+        m1, m2 = m; l1, l2 = l
+
+        def NBG(q, dq):
+            c2, s2 = np.cos(q[1]), np.sin(q[1])
+            N = np.array([[(m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2, m2 * l2**2 + m2 * l1 * l2 * c2],
+                          [m2 * l2**2 + m2 * l1 * l2 * c2, m2 * l2**2]])
+            B = m2 * l1 * l2 * s2 * np.array([[-dq[1], -(dq[0] + dq[1])], [dq[0], 0.0]])
+            G = np.array([(m1 + m2) * l1 * grav * np.cos(q[0]) + m2 * l2 * grav * np.cos(q[0] + q[1]),
+                          m2 * l2 * grav * np.cos(q[0] + q[1])])
+            return N, B, G
+        return NBG
+
+    nom = arm(scen["nominal"]["m"], scen["nominal"]["l"], scen["nominal"]["g"])
+    tru = arm(scen["plant"]["m"], scen["plant"]["l"], scen["plant"]["g"])
+    pl = scen["plant"]
+    fric = lambda dq: np.array(pl["Fc"]) * np.tanh(dq / pl["vs"]) + np.array(pl["Fv"]) * dq
+    tau_d = lambda t: amp * np.array([0.5 * np.sin(2 * t) + 0.3 * np.cos(3 * t), 0.4 * np.sin(3 * t) + 0.2])
+    ref = lambda t: (np.array([np.sin(t), np.cos(t)]), np.array([np.cos(t), -np.sin(t)]), np.array([-np.sin(t), -np.cos(t)]))
+
+    def accel(NBG, q, dq, tau, with_friction):
+        N, B, G = NBG(q, dq)
+        return np.linalg.solve(N, tau - B @ dq - G - (fric(dq) if with_friction else 0.0))
+
+    c = scen["cases"][case - 1]
+    q, dq = np.array(c["q0"], float), np.array(c["dq0"], float)
+    z1, z2, k3, uf = dq.copy(), np.zeros(2), np.full(2, g["k3"]), np.zeros(2)
+    rows = []
+    for k in range(n_steps):
+        t = k * h
+        qd, dqd, ddqd = ref(t)
+        e1, e2 = q - qd, dq - dqd
+        s = np.arctan(e1) + g["lam1"] * sig(e1, g["a"]) + g["lam2"] * sig(e2, g["b"])
+        u_eq = -(1 / (g["lam2"] * g["b"])) * sig(e2, 2 - g["b"]) * (1 / (1 + e1**2) + g["lam1"] * g["a"] * np.abs(e1) ** (g["a"] - 1))
+        u_r = -g["kap1"] * sig(s, g["nu1"]) - g["kap2"] * sig(s, g["nu2"])
+        u = ddqd - z2 + u_eq + u_r
+        N0, B0, G0 = nom(q, dq)
+        tau = np.clip(N0 @ u + B0 @ dq + G0, -tau_max, tau_max)
+        D = accel(tru, q, dq, tau + tau_d(t), True) - accel(nom, q, dq, tau, False)
+        rows.append(np.concatenate([[t], q, tau, s, D, z2, k3]))
+        # observer and adaptation: one explicit Euler step with tau
+        f0 = accel(nom, q, dq, tau, False)
+        eta = dq - z1
+        dz1 = f0 + z2 + g["k1"] * sig(eta, 0.5) + g["k2"] * sig(eta, 1.5)
+        dz2 = k3 * np.sign(eta) + g["k4"] * eta + g["k5"] * sig(eta, 2)
+        duf = (k3 * np.sign(eta) - uf) / g["tau_f"]
+        delta = k3 - np.abs(uf) / g["beta_a"] - g["upsilon_a"]
+        dk3 = -(g["rho0"] + g["rho1"] * np.abs(delta) ** g["c1"] + g["rho2"] * np.abs(delta) ** g["c2"]) * np.sign(delta)
+        z1, z2, uf = z1 + h * dz1, z2 + h * dz2, uf + h * duf
+        k3 = np.maximum(k3 + h * dk3, g["k3_min"])
+        # plant: RK4 with tau held
+        f = lambda tt, qq, vv: accel(tru, qq, vv, tau + tau_d(tt), True)
+        a1 = f(t, q, dq); v1 = dq
+        a2 = f(t + h / 2, q + h / 2 * v1, dq + h / 2 * a1); v2 = dq + h / 2 * a1
+        a3 = f(t + h / 2, q + h / 2 * v2, dq + h / 2 * a2); v3 = dq + h / 2 * a2
+        a4 = f(t + h, q + h * v3, dq + h * a3); v4 = dq + h * a3
+        q = q + h / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
+        dq = dq + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+    return np.array(rows)
+
+
+@pytest.fixture(scope="session")
+def numpy_loop():
+    """The independent NumPy closed loop of SPEC §5 (proposed controller)."""
+    return numpy_closed_loop

@@ -1,0 +1,43 @@
+"""``ftsmc campaign FILE.toml|NAME --out DIR``: run a campaign, write runs.parquet, a summary and figures."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from . import spec
+
+
+def register(sub) -> None:
+    p = sub.add_parser("campaign", help="many closed loops on Dask: runs.parquet, summary, figures (SPEC §10)")
+    p.add_argument("campaign", metavar="FILE.toml|NAME",
+                   help=f"a campaign file, or a built-in campaign: {', '.join(spec.BUILTIN)}")
+    p.add_argument("--out", type=Path, required=True, help="output folder (rerun into it to resume)")
+    p.add_argument("--samples", type=int, default=None, help="random draws per grid point (overrides the file)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local Dask cluster (default: one per core; 0: serial, no Dask)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use an existing Dask cluster, e.g. tcp://host:8786 (--workers is then ignored)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change the campaign's scenario, e.g. --set horizon=5 (repeatable)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from . import execute, figures
+    if args.workers is not None and args.workers < 0:
+        raise spec.CampaignError(f"--workers must be >= 0 (got {args.workers})")
+    camp = spec.load(args.campaign, args.samples, args.set)
+    if args.workers != 0 or args.scheduler:
+        execute.require("distributed")
+    rows = execute.run(camp, args.out, args.workers, args.scheduler, progress=not args.quiet)
+    summary = figures.summarize(camp, rows)
+    execute._atomic_text(json.dumps(summary, indent=1, default=float) + "\n", args.out / "summary.json")
+    text = figures.summary_markdown(camp, summary)
+    execute._atomic_text(text, args.out / "summary.md")
+    print(text, end="")
+    if not args.no_figures:
+        paths = figures.draw(camp, rows, args.out)
+        print(f"{len(paths)} figures in {args.out}")
+    return 0

@@ -1,0 +1,404 @@
+"""Campaign files (SPEC §10): what is swept on a grid, what is sampled, and sample i as a scenario.
+
+A campaign file is TOML::
+
+    name = "montecarlo"
+    scenario = "default"            # or a scenario TOML (path relative to this file)
+    robot = "arm2pm"                # a generated model; default: the scenario's model
+    controllers = ["proposed", "ftdo"]
+    seed = 1
+    samples = 1000                  # random draws per grid point (--samples overrides)
+    chunk = 16                      # runs per task (each task loads the compiled loop once)
+    [set]                           # fixed scenario changes, e.g. horizon = 5.0, "gains.kap1" = 10.0
+    [initial]                       # q(0) = qd(0) + c d, q'(0) = qd'(0) + cv dv (without c: case 1)
+    direction = [1.0, 1.0]          # or "random": uniform on the unit sphere, drawn per sample
+    [scale]                         # gain groups for scale.<group> dimensions
+    reaching = ["kap1", "kap2", "kw", "ks"]
+    [grid]                          # swept: the Cartesian product, first key slowest
+    c = [0.1, 1.0, 10.0]
+    [sample]                        # drawn per sample: {uniform|loguniform|normal = [a, b]} or {choice = [...]}
+    "ratio.m1" = {uniform = [0.7, 1.3]}
+
+Dimension keys: ``c``, ``cv``; ``ratio.<p>`` (plant p = ratio x nominal p; ``ratio.m`` all joints,
+``ratio.m2`` joint 2); ``dist.amp`` and ``dist.freq`` (factors on the disturbance's amplitudes and
+frequencies), ``dist.chirp`` (frequency growth per second, see the scenario's [disturbance]);
+``scale.<group>``; ``gains.<g>`` (in [gains] and in every controller table that has g);
+``limits.tau_max``; any other dotted scenario path (``plant.Fc``, ``controllers.ndo.L``,
+``horizon``). A scalar given for a per-joint list sets every joint; ``plant.Fc2`` sets joint 2.
+
+Sample i (run index over grid points x draws, i = grid_index * samples + draw) draws every random
+input from ``numpy.random.default_rng(SeedSequence([seed, i]))`` in file order (then the random
+direction), so a row never depends on how runs are spread over processes.
+"""
+from __future__ import annotations
+
+import copy
+import itertools
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .. import scenario as scenario_mod
+from ..simulate import CONTROLLER_IDS
+
+BUILTIN = ("scaling", "montecarlo", "pareto", "observers")
+_TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samples", "chunk", "figures",
+        "set", "initial", "scale", "grid", "sample"}
+_DISTS = {"uniform": 2, "loguniform": 2, "normal": 2, "choice": None}
+_INITIAL = {"direction", "velocity_direction", "c", "cv", "case"}
+
+
+class CampaignError(ValueError):
+    """A campaign file or option is malformed (the message names the field)."""
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign; plain data (picklable for Dask workers)."""
+
+    name: str
+    description: str
+    base: dict                                  # the scenario with [set] applied
+    controllers: tuple[str, ...]
+    seed: int
+    samples: int
+    chunk: int
+    grid: tuple[tuple[str, tuple], ...]
+    sample: tuple[tuple[str, tuple[str, tuple]], ...]
+    initial: dict
+    scales: dict
+    figures: tuple[str, ...]
+    source: dict = field(default_factory=dict)  # what defines the rows (for resume checks)
+
+    @property
+    def grid_points(self) -> int:
+        return math.prod(len(v) for _, v in self.grid)
+
+    @property
+    def n_runs(self) -> int:
+        """Runs per controller (samples i = 0 .. n_runs - 1)."""
+        return self.grid_points * self.samples
+
+    @property
+    def n_joints(self) -> int:
+        return scenario_mod.n_joints(self.base)
+
+    @property
+    def random(self) -> bool:
+        return bool(self.sample) or self.initial.get("direction") == "random" \
+            or self.initial.get("velocity_direction") == "random"
+
+    def fingerprint(self) -> str:
+        return json.dumps(self.source, sort_keys=True, default=str)
+
+    def inputs(self, i: int) -> dict:
+        """Sample i's swept and sampled inputs by key (grid first, then draws, file order)."""
+        if not 0 <= i < self.n_runs:
+            raise CampaignError(f"sample index must be in 0..{self.n_runs - 1} (got {i})")
+        g, _ = divmod(i, self.samples)
+        out = {}
+        sizes = [len(v) for _, v in self.grid]
+        for (key, values), k in zip(self.grid, np.unravel_index(g, sizes) if sizes else ()):
+            out[key] = values[int(k)]
+        rng = _rng(self.seed, i)
+        for key, (kind, args) in self.sample:
+            out[key] = _draw(rng, kind, args)
+        n = self.n_joints
+        for name, prefix in (("direction", "d"), ("velocity_direction", "dv")):
+            if self.initial.get(name) == "random":
+                d = rng.standard_normal(n)
+                out.update({f"{prefix}.{j + 1}": float(v) for j, v in enumerate(d / np.linalg.norm(d))})
+        return out
+
+    def scenario_for(self, i: int) -> tuple[dict, dict]:
+        """(scenario with one case, inputs) of sample i: every dimension applied, q(0) resolved."""
+        inputs = self.inputs(i)
+        scen = copy.deepcopy(self.base)
+        for key, value in inputs.items():
+            if key in ("c", "cv") or key.startswith(("d.", "dv.")):
+                continue
+            assign(scen, key, value, self.scales)
+        q0, dq0 = self._initial_state(scen, inputs)
+        scen["cases"] = [{"q0": q0, "dq0": dq0}]
+        scenario_mod.validate(scen)
+        return scen, inputs
+
+    def _initial_state(self, scen: dict, inputs: dict) -> tuple[list, list]:
+        ini, n = self.initial, self.n_joints
+        c = inputs.get("c", ini.get("c"))
+        if c is None:
+            case = self.base["cases"][ini.get("case", 1) - 1]
+            return list(case["q0"]), list(case["dq0"])
+        ref = scen["reference"]
+        qd0 = np.asarray(ref["offset"], float) + np.asarray(ref["cos"], float).sum(1)
+        dqd0 = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
+        d = self._direction(inputs, "direction", "d")
+        dv = self._direction(inputs, "velocity_direction", "dv", default=d)
+        cv = inputs.get("cv", ini.get("cv", 0.0))
+        return (qd0 + float(c) * d).tolist(), (dqd0 + float(cv) * dv).tolist()
+
+    def _direction(self, inputs, name, prefix, default=None) -> np.ndarray:
+        spec = self.initial.get(name)
+        n = self.n_joints
+        if spec == "random":
+            return np.array([inputs[f"{prefix}.{j + 1}"] for j in range(n)])
+        if spec is None:
+            return default if default is not None else np.ones(n) / math.sqrt(n)
+        d = np.asarray(spec, float)
+        return d / np.linalg.norm(d)
+
+
+def _rng(seed: int, i: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, i]))
+
+
+def _draw(rng: np.random.Generator, kind: str, args: tuple):
+    if kind == "uniform":
+        return float(rng.uniform(args[0], args[1]))
+    if kind == "loguniform":
+        return float(math.exp(rng.uniform(math.log(args[0]), math.log(args[1]))))
+    if kind == "normal":
+        return float(rng.normal(args[0], args[1]))
+    return args[int(rng.integers(len(args)))]
+
+
+# ------------------------------------------------------------------------------ applying a dimension
+
+
+def _set_list_or_scalar(table: dict, leaf: str, value, where: str, factor: bool = False) -> None:
+    """table[leaf] = value (a scalar over a list sets every entry); ``m2`` sets entry 2 of list m."""
+    m = re.fullmatch(r"(.*?)(\d+)", leaf)
+    if leaf not in table and m and isinstance(table.get(m.group(1)), list):
+        lst, j = table[m.group(1)], int(m.group(2)) - 1
+        if not 0 <= j < len(lst):
+            raise CampaignError(f"{where}: joint {j + 1} out of 1..{len(lst)}")
+        lst[j] = lst[j] * value if factor else value
+        return
+    if leaf not in table and factor:
+        raise CampaignError(f"{where}: no field {leaf}")
+    old = table.get(leaf)
+    if isinstance(old, list) and not isinstance(value, list):
+        table[leaf] = [v * value for v in old] if factor else [value] * len(old)
+    else:
+        table[leaf] = old * value if factor else value
+
+
+def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
+    """Apply one dimension ``key = value`` to ``scen`` in place (semantics: module docstring)."""
+    head, _, rest = key.partition(".")
+    if head == "ratio" and rest:
+        nom, plant = scen["nominal"], scen["plant"]
+        m = re.fullmatch(r"(.*?)(\d+)", rest)
+        base = rest if rest in nom else (m.group(1) if m else rest)
+        if base not in nom:
+            raise CampaignError(f"{key}: nominal has no parameter {base}")
+        if isinstance(nom[base], list):
+            plant.setdefault(base, list(nom[base]))
+            idx = range(len(nom[base])) if rest == base else [int(m.group(2)) - 1]
+            for j in idx:
+                if not 0 <= j < len(nom[base]):
+                    raise CampaignError(f"{key}: joint {j + 1} out of 1..{len(nom[base])}")
+                plant[base][j] = nom[base][j] * value
+        else:
+            plant[base] = nom[base] * value
+    elif head == "dist" and rest in ("amp", "freq", "chirp"):
+        d = scen["disturbance"]
+        if rest == "amp":
+            d["offset"] = [v * value for v in d["offset"]]
+            for part in ("sin", "cos"):
+                d[part] = [[v * value for v in row] for row in d[part]]
+        elif rest == "freq":
+            d["freq"] = [[v * value for v in row] for row in d["freq"]]
+        else:
+            if "chirp" not in scenario_mod.load().get("disturbance", {}):
+                raise CampaignError("dist.chirp: not yet (the scenario's disturbance has no chirp field)")
+            d["chirp"] = value
+    elif head == "scale" and rest:
+        names = (scales or {}).get(rest)
+        if names is None:
+            raise CampaignError(f"{key}: no gain group {rest!r} in [scale]")
+        for table in [scen["gains"], *scen.get("controllers", {}).values()]:
+            for g in names:
+                if g in table:
+                    table[g] = table[g] * value
+    elif head == "gains" and rest:
+        scen["gains"][rest] = value
+        for table in scen.get("controllers", {}).values():
+            if rest in table:
+                table[rest] = value
+    elif head == "limits":
+        if "limits" not in scenario_mod.load():
+            raise CampaignError(f"{key}: not yet (torque limits arrive with the scenario's [limits] table)")
+        _set_list_or_scalar(scen.setdefault("limits", {}), rest, value, key)
+    else:
+        *parents, leaf = key.split(".")
+        node = scen
+        for part in parents:
+            if not isinstance(node.get(part), dict):
+                raise CampaignError(f"{key}: the scenario has no table {part}")
+            node = node[part]
+        if not parents and leaf not in scen:
+            raise CampaignError(f"{key}: unknown dimension (not a scenario field)")
+        _set_list_or_scalar(node, leaf, value, key)
+
+
+# ------------------------------------------------------------------------------ loading
+
+
+def builtin_path(name: str) -> Path:
+    return Path(str(resources.files("ftsmc.runtime") / "campaigns" / f"{name}.toml"))
+
+
+def _number(v, where: str, integer: bool = False, low: float | None = None):
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or not math.isfinite(v):
+        raise CampaignError(f"{where} must be {'an integer' if integer else 'a finite number'} (got {v!r})")
+    if low is not None and v < low:
+        raise CampaignError(f"{where} must be >= {low:g} (got {v!r})")
+    return v
+
+
+def _values(v, where: str) -> tuple:
+    if not isinstance(v, list) or not v:
+        raise CampaignError(f"{where} must be a non-empty list of values")
+    return tuple(v)
+
+
+def _dist(v, where: str) -> tuple[str, tuple]:
+    if not isinstance(v, dict) or len(v) != 1 or next(iter(v)) not in _DISTS:
+        raise CampaignError(f"{where} must be one of {{{' | '.join(_DISTS)} = [...]}} (got {v!r})")
+    kind, args = next(iter(v.items()))
+    args = _values(args, f"{where}.{kind}")
+    if _DISTS[kind] is not None:
+        if len(args) != 2:
+            raise CampaignError(f"{where}.{kind} must be [a, b] (got {list(args)!r})")
+        a, b = (_number(x, f"{where}.{kind}") for x in args)
+        if kind in ("uniform", "loguniform") and not a < b:
+            raise CampaignError(f"{where}.{kind} = [a, b] needs a < b (got {list(args)!r})")
+        if kind == "loguniform" and not a > 0:
+            raise CampaignError(f"{where}.loguniform needs a > 0 (got {a!r})")
+        if kind == "normal" and not b > 0:
+            raise CampaignError(f"{where}.normal = [mean, sd] needs sd > 0 (got {b!r})")
+    return kind, args
+
+
+def load(name_or_path: str | Path, samples: int | None = None, overrides: list[str] = ()) -> Campaign:
+    """A built-in campaign by name or a campaign file, validated; ``samples`` and ``overrides``
+    (``key=value`` scenario changes, applied after [set]) as on the command line."""
+    text = str(name_or_path)
+    path = builtin_path(text) if text in BUILTIN else Path(text)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CampaignError(f"campaign {text}: no such file (built-in campaigns: {', '.join(BUILTIN)})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise CampaignError(f"campaign file {path} is not valid TOML: {e}") from None
+    unknown = sorted(set(raw) - _TOP)
+    if unknown:
+        raise CampaignError(f"campaign: unknown key {unknown[0]!r} (known: {', '.join(sorted(_TOP))})")
+    scen_ref = raw.get("scenario", "default")
+    if not isinstance(scen_ref, str):
+        raise CampaignError(f"scenario must be 'default' or a file path (got {scen_ref!r})")
+    try:
+        base = scenario_mod.load(None if scen_ref == "default" else path.parent / scen_ref)
+    except scenario_mod.ScenarioError as e:
+        raise CampaignError(f"scenario: {e}") from None
+    if "robot" in raw:
+        if not isinstance(raw["robot"], str):
+            raise CampaignError(f"robot must be a model name (got {raw['robot']!r})")
+        base["model"] = raw["robot"]
+    controllers = raw.get("controllers", ["proposed"])
+    if not isinstance(controllers, list) or not controllers or len(set(controllers)) != len(controllers):
+        raise CampaignError("controllers must be a non-empty list of distinct controller ids")
+    for c in controllers:
+        if c not in CONTROLLER_IDS:
+            raise CampaignError(f"controllers: {c!r} is not one of {', '.join(CONTROLLER_IDS)}")
+    seed = _number(raw.get("seed", 0), "seed", integer=True, low=0)
+    n_samples = _number(raw.get("samples", 1), "samples", integer=True, low=1)
+    chunk = _number(raw.get("chunk", 16), "chunk", integer=True, low=1)
+    scales = raw.get("scale", {})
+    if not isinstance(scales, dict) or not all(isinstance(v, list) and all(isinstance(g, str) for g in v)
+                                               for v in scales.values()):
+        raise CampaignError("[scale] must map group names to lists of gain names")
+    initial = raw.get("initial", {})
+    if not isinstance(initial, dict) or set(initial) - _INITIAL:
+        raise CampaignError(f"[initial] may only hold {', '.join(sorted(_INITIAL))}")
+    n = scenario_mod.n_joints(base)
+    for name in ("direction", "velocity_direction"):
+        d = initial.get(name)
+        if d is not None and d != "random":
+            if not isinstance(d, list) or len(d) != n or not all(isinstance(x, (int, float)) for x in d) \
+                    or not any(d):
+                raise CampaignError(f"initial.{name} must be 'random' or a nonzero list of {n} numbers")
+    for name in ("c", "cv"):
+        if name in initial:
+            _number(initial[name], f"initial.{name}")
+    if "case" in initial and not (isinstance(initial["case"], int) and 1 <= initial["case"] <= len(base["cases"])):
+        raise CampaignError(f"initial.case must be an integer in 1..{len(base['cases'])}")
+    grid = tuple((k, _values(v, f"grid.{k}")) for k, v in raw.get("grid", {}).items())
+    sample = tuple((k, _dist(v, f"sample.{k}")) for k, v in raw.get("sample", {}).items())
+    dup = {k for k, _ in grid} & {k for k, _ in sample}
+    if dup:
+        raise CampaignError(f"dimension {sorted(dup)[0]} is both in [grid] and in [sample]")
+    for key, value in raw.get("set", {}).items():
+        _apply_checked(base, key, value, scales, f"set.{key}")
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise CampaignError(f"--set {item!r} must look like key=value")
+        _apply_checked(base, key.strip(), scenario_mod._parse_value(value.strip()), scales, f"--set {key.strip()}")
+    figures = raw.get("figures", [])
+    if not isinstance(figures, list) or not all(isinstance(f, str) for f in figures):
+        raise CampaignError("figures must be a list of figure kinds")
+    camp = Campaign(str(raw.get("name", path.stem)), str(raw.get("description", "")), base, tuple(controllers),
+                    seed, n_samples, chunk, grid, sample, initial, scales, tuple(figures))
+    if samples is not None:
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            raise CampaignError(f"--samples must be an integer >= 1 (got {samples!r})")
+        if not camp.random:
+            raise CampaignError(f"--samples: campaign {camp.name!r} samples nothing (its runs are the grid)")
+        camp = _replace(camp, samples=samples)
+    source = {"raw": raw, "samples": camp.samples, "overrides": list(overrides), "base": camp.base}
+    camp = _replace(camp, source=source)
+    _check_sample(camp, 0)
+    return camp
+
+
+def _replace(camp: Campaign, **kw) -> Campaign:
+    from dataclasses import replace
+    return replace(camp, **kw)
+
+
+def _apply_checked(scen: dict, key: str, value, scales, where: str) -> None:
+    try:
+        assign(scen, key, value, scales)
+        scenario_mod.validate(scen)
+    except scenario_mod.ScenarioError as e:
+        raise CampaignError(f"{where}: {e}") from None
+    except (TypeError, KeyError) as e:
+        raise CampaignError(f"{where}: cannot apply {value!r} ({e})") from None
+
+
+def _check_sample(camp: Campaign, i: int) -> None:
+    """Resolve sample i for every controller, so that malformed dimensions fail before any run."""
+    from ..simulate import problem
+    for key, values in camp.grid:
+        for v in values:
+            try:
+                assign(copy.deepcopy(camp.base), key, v, camp.scales) if key not in ("c", "cv") else None
+            except (TypeError, KeyError) as e:
+                raise CampaignError(f"grid.{key}: cannot apply {v!r} ({e})") from None
+    try:
+        scen, _ = camp.scenario_for(i)
+        for c in camp.controllers:
+            problem(scen, c, 1)
+    except scenario_mod.ScenarioError as e:
+        raise CampaignError(f"sample {i}: {e}") from None
+    except (TypeError, KeyError) as e:
+        raise CampaignError(f"sample {i}: a dimension cannot be applied ({e})") from None

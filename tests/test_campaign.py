@@ -1,0 +1,233 @@
+"""Campaigns (SPEC §10): seeds, rows against an independent NumPy loop, identical rows for serial /
+1 / 2 Dask workers, resume after an interruption, CLI errors. Short horizons, few samples."""
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ftsmc.runtime import metrics
+from ftsmc.runtime.campaign import execute, spec
+
+pd = pytest.importorskip("pandas", reason="campaigns need pandas (pip install 'ftsmc[campaign]')")
+pytest.importorskip("pyarrow", reason="campaigns need pyarrow (pip install 'ftsmc[campaign]')")
+
+SMALL = """
+name = "small"
+controllers = ["proposed", "ntsmc"]
+seed = 7
+samples = 3
+chunk = 2
+[set]
+horizon = 0.3
+[initial]
+direction = "random"
+[grid]
+"gains.kap1" = [6.0, 10.0]
+[sample]
+"ratio.m1" = {uniform = [0.7, 1.3]}
+"plant.Fc" = {uniform = [0.2, 0.4]}
+"dist.amp" = {uniform = [0.5, 1.5]}
+c = {uniform = [0.1, 1.0]}
+"""
+
+
+@pytest.fixture
+def small(tmp_path):
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL)
+    return f
+
+
+def test_sample_inputs_come_from_seed_and_index_alone(small):
+    camp = spec.load(small)
+    assert camp.n_runs == 6
+    for i in (0, 4):
+        rng = np.random.default_rng(np.random.SeedSequence([7, i]))
+        expect = [rng.uniform(0.7, 1.3), rng.uniform(0.2, 0.4), rng.uniform(0.5, 1.5), rng.uniform(0.1, 1.0)]
+        d = rng.standard_normal(2)
+        got = camp.inputs(i)
+        assert [got[k] for k in ("ratio.m1", "plant.Fc", "dist.amp", "c")] == expect
+        np.testing.assert_array_equal([got["d.1"], got["d.2"]], d / np.linalg.norm(d))
+        assert got["gains.kap1"] == (6.0 if i < 3 else 10.0)
+    assert camp.inputs(4) == spec.load(small, samples=3).inputs(4)
+
+
+def test_rows_resimulated_by_independent_numpy(small, tmp_path, numpy_loop):
+    camp = spec.load(small)
+    rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
+    assert len(rows) == 12 and not rows.diverged.any()
+    default = spec.load(small).base
+    for i in (1, 5):
+        row = rows[(rows.controller == "proposed") & (rows.run == i)].iloc[0]
+        # the scenario rebuilt from the row alone, by the meaning of each key
+        scen = {**default, "gains": {**default["gains"], "kap1": row["gains.kap1"]},
+                "plant": {**default["plant"], "m": [row["ratio.m1"] * default["nominal"]["m"][0],
+                                                    default["plant"]["m"][1]], "Fc": [row["plant.Fc"]] * 2},
+                "cases": [{"q0": [row["q0.1"], row["q0.2"]], "dq0": [row["dq0.1"], row["dq0.2"]]}]}
+        qd0 = np.array([0.0, 1.0])                               # qd = [sin t, cos t]
+        np.testing.assert_allclose([row["q0.1"], row["q0.2"]], qd0 + row["c"] * np.array([row["d.1"], row["d.2"]]))
+        ref = numpy_loop(scen, 1, amp=row["dist.amp"])
+        t, q, tau, D, D_hat = ref[:, 0], ref[:, 1:3], ref[:, 3:5], ref[:, 7:9], ref[:, 9:11]
+        e1 = q - np.column_stack([np.sin(t), np.cos(t)])
+        for j in range(2):
+            assert row[f"IAE.{j + 1}"] == pytest.approx(np.trapezoid(np.abs(e1[:, j]), t), rel=1e-8)
+            assert row[f"ISV.{j + 1}"] == pytest.approx(np.trapezoid(tau[:, j] ** 2, t), rel=1e-8)
+            assert row[f"peak_tau.{j + 1}"] == pytest.approx(np.abs(tau[:, j]).max(), rel=1e-8)
+            half = t >= t[-1] / 2
+            rms = np.sqrt(np.mean((D - D_hat)[half, j] ** 2))
+            assert row[f"observer_rms.{j + 1}"] == pytest.approx(rms, rel=1e-6, abs=1e-9)
+
+
+def _run(camp, out, workers):
+    return execute.run(camp, out, workers=workers, progress=False)
+
+
+def test_rows_identical_serial_one_and_two_workers(small, tmp_path):
+    pytest.importorskip("distributed", reason="needs dask.distributed (pip install 'ftsmc[campaign]')")
+    camp = spec.load(small)
+    serial = _run(camp, tmp_path / "s", 0)
+    one = _run(camp, tmp_path / "w1", 1)
+    two = _run(camp, tmp_path / "w2", 2)
+    pd.testing.assert_frame_equal(serial, one, check_exact=True)
+    pd.testing.assert_frame_equal(serial, two, check_exact=True)
+    pd.testing.assert_frame_equal(serial, pd.read_parquet(tmp_path / "w2" / "runs.parquet"), check_exact=True)
+
+
+def test_resume_after_interruption_runs_only_the_rest(small, tmp_path, monkeypatch):
+    camp = spec.load(small)
+    full = _run(camp, tmp_path / "ref", 0)
+    calls = []
+    real = execute.run_one
+
+    def flaky(c, controller, i):
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        calls.append((controller, i))
+        return real(c, controller, i)
+
+    monkeypatch.setattr(execute, "run_one", flaky)
+    with pytest.raises(spec.CampaignError, match="interrupted: 2 of 6 chunks kept"):
+        _run(camp, tmp_path / "out", 0)
+    assert len(list((tmp_path / "out" / "chunks").glob("*.parquet"))) == 2
+    assert not list((tmp_path / "out" / "chunks").glob(".*tmp"))
+    calls.clear()
+    monkeypatch.setattr(execute, "run_one", lambda c, controller, i: (calls.append(i), real(c, controller, i))[1])
+    again = _run(camp, tmp_path / "out", 0)
+    assert len(calls) == 12 - 4                                  # the two kept chunks are not rerun
+    pd.testing.assert_frame_equal(full, again, check_exact=True)
+
+
+def test_builtin_campaigns_load_and_resolve():
+    sizes = {}
+    for name in spec.BUILTIN:
+        camp = spec.load(name)
+        sizes[name] = camp.n_runs
+        scen, inputs = camp.scenario_for(camp.n_runs - 1)
+        assert scen["cases"][0]["q0"] and inputs
+    assert sizes["montecarlo"] >= 1000
+    c = spec.load("scaling")
+    assert min(c.grid[0][1]) == 0.1 and max(c.grid[0][1]) == 10.0 and len(c.controllers) == 7
+
+
+def test_dimension_semantics(small):
+    camp = spec.load(small)
+    scen, inp = camp.scenario_for(0)
+    assert scen["plant"]["m"][0] == pytest.approx(inp["ratio.m1"] * camp.base["nominal"]["m"][0])
+    assert scen["plant"]["Fc"] == [inp["plant.Fc"]] * 2
+    assert scen["disturbance"]["sin"][0][0] == pytest.approx(0.5 * inp["dist.amp"])
+    base = spec.load("pareto")
+    s, _ = base.scenario_for(0)                                   # scale.reaching = 0.25
+    assert s["gains"]["kap1"] == 2.0 and s["controllers"]["nftsmc"]["kw"] == 1.5 and s["controllers"]["nftsmc"]["ks"] == 2.0
+
+
+def test_reach_least_time_matches_the_bound_calculator():
+    from ftsmc.derive import bounds
+    for args in [(8, 4, 0.6, 1.4, 2), (3, 20, 0.2, 1.9, 1), (50, 0.5, 0.9, 1.1, 6)]:
+        assert metrics.reach_least_time(*args) == pytest.approx(bounds.reaching_bound(*args)[1].T_least, rel=1e-12)
+
+
+def test_reach_and_rho_metrics_on_a_synthetic_trajectory():
+    from ftsmc.runtime.simulate import Trajectory
+    t = np.linspace(0, 2, 2001)
+    e2 = np.column_stack([np.full_like(t, -0.5), np.zeros_like(t)])
+    s = np.column_stack([np.maximum(1 - t, 0.0), np.zeros_like(t)])
+    z = np.zeros((t.size, 2))
+    tr = Trajectory("proposed", 1, t, z, e2, z, z, s, z, z, None, t[1] - t[0], dqd=z)
+    g = {"lam2": 0.25, "b": 1.5, "kap1": 8, "kap2": 4, "nu1": 0.6, "nu2": 1.4}
+    m = metrics.compute(tr, gains=g)
+    rho = 0.25 * 1.5 * 0.5 ** 0.5
+    assert m["reach_time"][0] == pytest.approx(1.0, abs=2e-3) and m["reach_time"][1] == 0.0
+    assert m["min_rho"][0] == pytest.approx(rho) and m["min_rho"][1] is None
+    assert m["reach_rescaled"][0] == pytest.approx(rho * m["reach_time"][0], rel=1e-9)
+    assert m["reach_ratio"][0] == pytest.approx(m["reach_rescaled"][0] / metrics.reach_least_time(8, 4, 0.6, 1.4, 2))
+
+
+def test_high_pass_chattering_ignores_smooth_torque():
+    from ftsmc.runtime.simulate import Trajectory
+    t = np.arange(0, 4, 1e-4)
+    smooth = 20 * np.sin(t)
+    sw = np.where(np.arange(t.size) % 2, 0.5, -0.5)
+    tau = np.column_stack([smooth, smooth + sw])
+    z = np.zeros_like(tau)
+    tr = Trajectory("x", 1, t, z, z, z, tau, z, z, z, None, 1e-4)
+    m = metrics.compute(tr, tau_max=[30.0, 20.2])
+    w = 0.02                                                      # sin minus its moving average: ~ 20 w^2/24 sin t
+    assert m["chattering_hp"][0] < 20 * w**2 / 24                 # a sine is not chattering
+    assert m["chattering_hp"][1] == pytest.approx(0.5, rel=1e-2)  # +-0.5 switching is
+    assert m["chattering"][0] == pytest.approx(20 * (np.sin(2) - np.sin(4)) / 2, rel=1e-3)   # TV/s, 2..4 s (monotone)
+    assert m["time_saturated"][0] == 0.0
+    sat = np.abs(tau[:, 1]) >= 20.2
+    assert m["time_saturated"][1] == pytest.approx(sat.sum() * 1e-4, rel=1e-9) and sat.any()
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "campaign", *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("body, args, needle", [
+    ('nmae = "x"', [], "unknown key 'nmae'"),
+    ('controllers = ["pid"]', [], "controllers: 'pid' is not one of"),
+    ('[sample]\nc = {gauss = [0, 1]}', [], "sample.c must be one of"),
+    ('[sample]\nc = {uniform = [1, 0]}', [], "needs a < b"),
+    ('[grid]\n"gains.kap1" = []', [], "grid.gains.kap1 must be a non-empty list"),
+    ('[grid]\nfoo = [1.0]', [], "foo: unknown dimension"),
+    ('[grid]\n"gains.b" = [2.5]', [], "b = 2.5 violates 1 < b < 2"),
+    ('[grid]\nc = [1.0]', ["--samples", "3"], "samples nothing"),
+    ('[sample]\nc = {uniform = [0, 1]}', ["--samples", "0"], "--samples must be an integer >= 1"),
+    ('[sample]\nc = {uniform = [0, 1]}', ["--workers", "-1"], "--workers must be >= 0"),
+    ('[sample]\nc = {uniform = [0, 1]}', ["--samples", "x"], "invalid int value"),
+    ('[set]\nhorizon = -1.0', [], "horizon must be > 0"),
+])
+def test_cli_errors_one_line_exit_2(tmp_path, body, args, needle):
+    f = tmp_path / "c.toml"
+    f.write_text(body + "\n")
+    r = _cli(str(f), "--out", str(tmp_path / "o"), "--workers", "0", *args)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr and needle in r.stderr, r.stderr
+
+
+def test_cli_missing_campaign_and_foreign_folder(tmp_path, small):
+    r = _cli("nosuch", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "built-in campaigns: scaling" in r.stderr and r.stderr.count("\n") == 1
+    (tmp_path / "theirs").mkdir()
+    (tmp_path / "theirs" / "runs.parquet").write_text("not ours")
+    r = _cli(str(small), "--out", str(tmp_path / "theirs"), "--workers", "0", "--quiet")
+    assert r.returncode == 2 and "did not write" in r.stderr
+    assert (tmp_path / "theirs" / "runs.parquet").read_text() == "not ours"
+
+
+def test_cli_writes_rows_summary_and_figure(tmp_path, small):
+    r = _cli(str(small), "--out", str(tmp_path), "--workers", "0", "--quiet")
+    assert r.returncode == 0, r.stderr
+    rows = pd.read_parquet(tmp_path / "runs.parquet")
+    assert {"run", "controller", "gains.kap1", "ratio.m1", "q0.1", "dq0.2", "diverged", "settling_time.1",
+            "settling_time_1e-2.2", "chattering_hp.1", "reach_ratio.2", "time_saturated.1"} <= set(rows.columns)
+    assert (tmp_path / "summary.md").read_text().startswith("# Campaign small")
+    other = tmp_path / "other.toml"
+    other.write_text(SMALL.replace("seed = 7", "seed = 8"))
+    r = _cli(str(other), "--out", str(tmp_path), "--workers", "0", "--quiet")
+    assert r.returncode == 2 and "different campaign" in r.stderr
+    assert not math.isnan(rows["IAE.1"].iloc[0])
