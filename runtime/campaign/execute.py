@@ -41,7 +41,7 @@ def run_one(camp: Campaign, controller: str, i: int) -> dict:
     case = scen["cases"][0]
     row.update({f"q0.{j + 1}": float(case["q0"][j]) for j in range(n)})
     row.update({f"dq0.{j + 1}": float(case["dq0"][j]) for j in range(n)})
-    tau_max = scen.get("limits", {}).get("tau_max")
+    tau_max = scenario_mod.tau_max(scen, n)
     try:
         traj = simulate(scen, controller, 1)
         m = metrics.compute(traj, scen["settle_tol"], scenario_mod.controller_values(scen, controller), tau_max)

@@ -232,10 +232,9 @@ def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
         for table in scen.get("controllers", {}).values():
             if rest in table:
                 table[rest] = value
-    elif head == "limits":
-        if "limits" not in scenario_mod.load():
-            raise CampaignError(f"{key}: not yet (torque limits arrive with the scenario's [limits] table)")
-        _set_list_or_scalar(scen.setdefault("limits", {}), rest, value, key)
+    elif head == "limits" and rest == "tau_max":
+        n = scenario_mod.n_joints(scen)
+        scen.setdefault("limits", {})["tau_max"] = list(value) if isinstance(value, list) else [value] * n
     else:
         *parents, leaf = key.split(".")
         node = scen
