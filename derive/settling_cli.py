@@ -178,12 +178,38 @@ def observed_worst(sc: dict, n_random: int, seed: int = 0) -> dict:
     dq_ref = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
     cases = list(sc["cases"]) + [{"q0": list(q_ref + rng.uniform(-1, 1, q_ref.size)),
                                   "dq0": list(dq_ref + rng.uniform(-1, 1, q_ref.size))} for _ in range(n_random)]
+    from ftsmc.runtime.scenario import controller_values
     run = dict(sc, cases=cases, log_every=1)
-    worst = 0.0
+    gains = controller_values(sc, "proposed")
+    worst, rho_min, ratio, reach = 0.0, np.inf, 0.0, 0.0
     for k in range(1, len(cases) + 1):
-        ts = metrics.compute(simulate(run, "proposed", k), sc.get("settle_tol", 1e-3))["settling_time"]
+        m = metrics.compute(simulate(run, "proposed", k), sc.get("settle_tol", 1e-3), gains)
+        ts = m["settling_time"]
         worst = float("inf") if None in ts else max(worst, *ts)
-    return {"worst": worst if np.isfinite(worst) else None, "runs": len(cases)}
+        rho_min = min([rho_min] + [v for v in m["min_rho"] if v is not None])
+        ratio = float("inf") if None in m["reach_ratio"] else max(ratio, *m["reach_ratio"])
+        reach = float("inf") if None in m["reach_time"] else max(reach, *m["reach_time"])
+    return {"worst": worst if np.isfinite(worst) else None, "runs": len(cases),
+            "min_rho": float(rho_min) if np.isfinite(rho_min) else None,
+            "reach_time_worst": reach if np.isfinite(reach) else None,
+            "reach_ratio_worst": ratio if np.isfinite(ratio) else None}
+
+
+def _assumption(d: B.DesignBounds, gains: dict, observed: dict | None) -> dict:
+    """What the reach bound rests on (SPEC §10) and, from runs, whether they met it."""
+    r = d.reaching.rho_min
+    e2 = (r / (gains["lam2"] * gains["b"])) ** (1 / (gains["b"] - 1))
+    rp = d.reaching
+    t_star = B.reaching_bound(rp.kap1, rp.kap2, rp.nu1, rp.nu2, rp.n, 1.0)[1].T_least
+    out = {"rho_min": r, "needs_abs_e2_at_least": e2, "T_star_rescaled": t_star,
+           "observed_min_rho": None, "met": None,
+           "rescaled_reach_ratio_worst": None, "rescaled_check": None}
+    if observed is not None:
+        out["observed_min_rho"] = observed["min_rho"]
+        out["met"] = observed["min_rho"] is not None and observed["min_rho"] >= r
+        out["rescaled_reach_ratio_worst"] = observed["reach_ratio_worst"]
+        out["rescaled_check"] = observed["reach_ratio_worst"] is not None and observed["reach_ratio_worst"] <= 1.0
+    return out
 
 
 def _run_design(args) -> str:
@@ -195,8 +221,10 @@ def _run_design(args) -> str:
     if args.target_T is not None:
         proposals = B.propose_scaling(gains, n, args.target_T, args.rho_min, args.observer_bound,
                                       args.theta, args.mu)
+    assumption = _assumption(d, gains, observed)
     if args.json:
         out = _design_json(d, proposals)
+        out["assumption"] = assumption
         if observed is not None:
             out["observed"] = observed
         return json.dumps(out)
@@ -235,10 +263,23 @@ def _run_design(args) -> str:
                      " the slide bound is that of exact sliding (s = 0)")
     if d.observer is None:
         lines.append("  observer: not defined (no --observer-bound); the totals exclude it")
+    a = assumption
+    lines += ["", f"  assumption of the reach bound: rho = lam2 b |e2|^(b-1) >= rho_min = {a['rho_min']:g} while "
+                  f"reaching, i.e. |e2| >= {a['needs_abs_e2_at_least']:.3g} rad/s on every joint; rho is 0 where "
+                  "e2 = 0, so it holds in rescaled time only:",
+              f"  reaching ends before int_0^t rho dt reaches T* (rho_min = 1) = "
+              f"{a['T_star_rescaled']:.4g} s (SPEC §10)"]
     if observed is not None:
         w = "did not settle in some run" if observed["worst"] is None else f"{observed['worst']:.4g} s"
-        lines += ["", f"Observed (proposed closed loop, {observed['runs']} initial states): worst settling time {w}"
-                      f" vs least total bound {d.total_least:.4g} s"]
+        mr = "n/a" if a["observed_min_rho"] is None else f"{a['observed_min_rho']:.3g}"
+        rr = a["rescaled_reach_ratio_worst"]
+        lines += ["", f"Observed (proposed closed loop, {observed['runs']} initial states): worst settling time {w}",
+                  f"  min rho while reaching {mr}: the assumption rho >= {a['rho_min']:g} is "
+                  + ("met; the time bound applies" if a["met"] else "violated; the time bounds above do not apply "
+                     f"(least total {d.total_least:.4g} s is not a guarantee for these runs)"),
+                  "  rescaled-time reach check: worst int rho dt to |s| < 1e-3 is "
+                  + ("n/a (some joint never reached)" if rr is None else
+                     f"{rr:.3g} x T* -> {'holds' if rr <= 1 else 'VIOLATED'}")]
     if proposals:
         lines += ["", f"Target: least total < {args.target_T:g} s (now {d.total_least:.6g} s)"]
         for p in proposals:

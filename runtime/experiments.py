@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from . import files, metrics, scenario
+from . import files, metrics, scenario, verdicts
 from .build import manifest
 from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, simulate
 
@@ -125,7 +125,8 @@ def run_simulate(args) -> int:
             trajs.append(kept)
             results[case] = m
         if not args.no_figures:
-            figs = _figures("single_run_figures", trajs[0], stage.root)
+            figs = _figures("single_run_figures", trajs[0], stage.root, scen.get("settle_tol", 1e-3),
+                            results[cases[0]])
             if len(cases) > 1:
                 labels = [f"case {c}: q0={scen['cases'][c - 1]['q0']}, dq0={scen['cases'][c - 1]['dq0']}" for c in cases]
                 figs += _figures("cases_figures", trajs, stage.root, labels, scen.get("settle_tol", 1e-3),
@@ -213,6 +214,9 @@ def run_compare(args) -> int:
         stage.write("table.md", "\n".join(md + st) + "\n")
         stage.write("metrics.json", files.json_text({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()}))
         print("\n".join(md + st))
+        claims = verdicts.table(verdicts.section4(table, {c: trajs[c][args.case] for c in CONTROLLER_IDS}))
+        stage.write("verdicts.md", claims)
+        print("\n" + claims, end="")
         if not args.no_figures:
             figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
                             scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})

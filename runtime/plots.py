@@ -186,25 +186,35 @@ def _window_limits(series, window, log: bool = False):
 def _inset(ax, series, window, log: bool = False, where: str | None = None):
     """A zoom inset re-drawing ``series`` on ``window`` (t0, t1), y fitted to the data there.
 
-    The inset goes in the right half of the axes, upper or lower, wherever fewer data points are."""
+    The inset goes in the right half of the axes, upper or lower; the main axes' y range is widened
+    (the smaller widening of the two) so that no data point lies under the inset."""
     if window is None or window[1] <= window[0]:
         return None
     ylim = _window_limits(series, window, log)
     if ylim is None:
         return None
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    f = (lambda v: np.log10(np.maximum(v, 1e-300))) if log else (lambda v: v)
+    inv = (lambda v: 10.0 ** v) if log else (lambda v: v)
+    lo, hi = f(y0), f(y1)
+    under = []                                   # data values in the insets' x span (right half)
+    for t, y, _ in series:
+        fx = (t - x0) / (x1 - x0)
+        yy = np.abs(y) if log else y
+        m = (fx >= _INSET_BOX["upper"][0] - 0.02) & np.isfinite(yy) & ((yy > 0) if log else True)
+        under.append(f(yy[m]))
+    under = np.concatenate(under) if under else np.array([])
+    options = {}
+    if under.size:
+        top, bottom = under.max(), under.min()
+        gap = 0.04                               # of the axes height, between data and inset
+        ub, lb = _INSET_BOX["upper"][1] - gap, _INSET_BOX["lower"][1] + _INSET_BOX["lower"][3] + gap
+        options["upper"] = (lo, max(hi, lo + (top - lo) / ub))          # data below the upper inset
+        options["lower"] = (min(lo, hi - (hi - bottom) / (1 - lb)), hi)  # data above the lower inset
     if where is None:
-        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-        counts = {}
-        for key, (bx, by, bw, bh) in _INSET_BOX.items():
-            c = 0
-            for t, y, _ in series:
-                yy = np.abs(y) if log else y
-                fx = (t - x0) / (x1 - x0)
-                fy = ((np.log10(np.maximum(yy, 1e-300)) - np.log10(y0)) / (np.log10(y1) - np.log10(y0))
-                      if log else (yy - y0) / (y1 - y0))
-                c += int(((fx >= bx) & (fx <= bx + bw) & (fy >= by) & (fy <= by + bh)).sum())
-            counts[key] = c
-        where = min(counts, key=counts.get)
+        where = min(options, key=lambda k: options[k][1] - options[k][0]) if options else "upper"
+    if where in options:
+        ax.set_ylim(inv(options[where][0]), inv(options[where][1]))
     ins = ax.inset_axes(_INSET_BOX[where])
     _draw(ins, series, log)
     if log:
@@ -325,8 +335,11 @@ def _bars(ax, groups: list[str], values: np.ndarray, colors: list[str], joint_na
 # ----------------------------------------------------------------------------------------------
 # Figs. 3-8
 
-def single_run_figures(traj, out_dir, settle_tol: float = 1e-3) -> list[Path]:
-    """Figs. 3-8 (+ 8b when the run has an adaptive gain) for one run."""
+def single_run_figures(traj, out_dir, settle_tol: float = 1e-3, metrics: dict | None = None) -> list[Path]:
+    """Figs. 3-8 (+ 8b when the run has an adaptive gain) for one run.
+
+    ``metrics``: metrics.compute of the full-rate run, for the settling times marked in Fig. 5
+    (a decimated log would place them up to one log step early)."""
     out = _prepare(out_dir)
     n = traj.q.shape[1]
     t = traj.t
@@ -350,7 +363,8 @@ def single_run_figures(traj, out_dir, settle_tol: float = 1e-3) -> list[Path]:
     fig.suptitle(suptitle("Fig. 4: velocity tracking"))
     paths.append(_save(fig, out, "fig04_velocity_tracking.png"))
 
-    ts = _settling(traj, settle_tol)
+    ts = (_settling(traj, settle_tol) if metrics is None
+          else [np.nan if v is None else v for v in metrics["settling_time"]])
     e2 = _e2(traj)
     fig, ax = _figure(3, n)
     _joint_panels(ax[0], lambda j: [(t, traj.e1[:, j], dict(color=col, lw=1.2, label="e1 = q - qd"))],
@@ -358,7 +372,7 @@ def single_run_figures(traj, out_dir, settle_tol: float = 1e-3) -> list[Path]:
     _joint_panels(ax[1], lambda j: [(t, traj.e1[:, j], dict(color=col, lw=1.2, label="|e1|"))],
                   "|e1| (rad)", log=True, tol=settle_tol, title="log scale")
     for j in range(n):
-        if ts[j] >= t[-1]:
+        if not np.isfinite(ts[j]):
             ax[1, j].text(0.98, 0.95, f"not settled to {settle_tol:g} rad by the end of the run", ha="right",
                           va="top", fontsize=8, transform=ax[1, j].transAxes)
             continue

@@ -367,7 +367,8 @@ def test_cli_subprocess_json_and_error():
     out = _cli("design", "--json")
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
-    assert set(data) == {"reach", "slide", "observer", "total"} and data["observer"] is None
+    assert set(data) == {"reach", "slide", "observer", "total", "assumption"} and data["observer"] is None
+    assert data["assumption"]["rho_min"] == 1.0 and data["assumption"]["met"] is None   # not run: unknown
     assert data["slide"]["least"] == pytest.approx(2.17, abs=0.005)
 
     out = _cli("lemma1", "--alpha", "1", "--beta", "1", "--p", "1.2", "--k", "1.5", "--gamma", "1", "--json")
@@ -439,14 +440,33 @@ def test_cli_bad_toml_is_one_line_exit_2(capsys, tmp_path):
     assert ex.value.code == 2 and len(err.strip().splitlines()) == 1 and "error" in err
 
 
-def test_observed_settling_never_exceeds_the_bound():
-    """Closed loop (C) from the five cases and random initial errors: the worst observed settling time
-    stays below the least total bound (reach by Lemma 1 with rho_min = 1, plus the exact sliding Ts*)."""
+def test_observed_runs_checked_against_what_the_bound_assumes():
+    """Closed loop (C) from the five cases and random initial errors. The time bound assumes
+    rho = lam2 b |e2|^(b-1) >= rho_min = 1 while reaching; these runs break it (rho = 0 where e2 = 0),
+    so no time bound is asserted. What SPEC §10 says holds instead is checked: reaching completes
+    before int rho dt reaches T* (rho_min = 1), recomputed here from the runs."""
     import json
+    import numpy as np
+    from ftsmc.runtime import metrics, scenario
+    from ftsmc.runtime.simulate import simulate
     r = subprocess.run([sys.executable, "-m", "ftsmc.derive.settling_cli", "design", "--json", "--observed", "10"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["observed"]["runs"] == 15
-    assert out["observed"]["worst"] is not None
-    assert 0 < out["observed"]["worst"] <= out["total"]["least"] <= out["total"]["classical"]
+    a = out["assumption"]
+    assert out["observed"]["runs"] == 15 and out["observed"]["worst"] is not None
+    assert a["needs_abs_e2_at_least"] == pytest.approx((1 / (0.25 * 1.5)) ** 2)
+    assert a["met"] is False and a["observed_min_rho"] < 1            # the assumption does not hold here
+    assert a["T_star_rescaled"] == pytest.approx(out["reach"]["least"])
+    assert a["rescaled_check"] is True and 0 < a["rescaled_reach_ratio_worst"] <= 1
+    # independent recomputation for case 3 (the case whose reach time exceeds both reach bounds)
+    sc = scenario.load(overrides=["log_every=1"])
+    tr = simulate(sc, "proposed", 3)
+    e2 = tr.dq - np.column_stack([np.cos(tr.t), -np.sin(tr.t)])
+    rho = 0.25 * 1.5 * np.sqrt(np.abs(e2))
+    reach = [int(np.argmax(np.abs(tr.s[:, j]) < 1e-3)) for j in range(2)]
+    assert tr.t[reach[0]] > out["reach"]["least"]                     # longer than the time bound...
+    resc = [np.trapezoid(rho[:i + 1, j], tr.t[:i + 1]) for j, i in enumerate(reach)]
+    assert max(resc) <= a["T_star_rescaled"]                          # ...but within it in rescaled time
+    m = metrics.compute(tr, gains=scenario.controller_values(sc, "proposed"))
+    np.testing.assert_allclose(m["reach_rescaled"], resc, rtol=1e-6)

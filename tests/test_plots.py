@@ -112,3 +112,21 @@ assert "matplotlib.pyplot" not in sys.modules, "pyplot imported"
 def test_no_pyplot_no_backend_change():
     """Using plots leaves pyplot unloaded, so a notebook keeps its inline backend."""
     subprocess.run([sys.executable, "-c", CODE], check=True, timeout=120)
+
+
+@pytest.mark.parametrize("y", [lambda t: np.sin(3 * t), lambda t: 1 - np.exp(-t), lambda t: np.exp(-t)])
+def test_insets_do_not_cover_data(y):
+    """After placing an inset, no data point of the main axes lies inside the inset's box."""
+    from matplotlib.figure import Figure
+    t = np.linspace(0, 10, 2001)
+    fig = Figure()
+    ax = fig.subplots()
+    series = [(t, y(t), {})]
+    plots._draw(ax, series)
+    ax.set_xlim(0, 10)
+    ins = plots._inset(ax, series, (0.0, 2.0))
+    bx, by, bw, bh = ins.get_axes_locator()._bounds           # axes fractions
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    fx, fy = (t - x0) / (x1 - x0), (y(t) - y0) / (y1 - y0)
+    inside = (fx >= bx) & (fx <= bx + bw) & (fy >= by) & (fy <= by + bh)
+    assert not inside.any()
