@@ -48,3 +48,27 @@ def switch() -> ReachingLaw:
     """ntsmc: ``-kw sign(s)``."""
     kw = sp.Symbol("kw", positive=True)
     return ReachingLaw("switch", (kw,), positive(kw), -kw * sp.sign(S))
+
+
+def _sat(phi: sp.Symbol) -> sp.Expr:
+    """sat(s/phi) = min(max(s/phi, -1), 1): the boundary-layer replacement of sign(s)."""
+    return sp.Min(sp.Max(S / phi, -1), 1)
+
+
+def linear_plus_sat() -> ReachingLaw:
+    """nftsmc_bl: ``-ks s - kw sat(s/phi)`` (boundary layer of width phi)."""
+    ks, kw, phi = sp.symbols("ks kw phi", positive=True)
+    return ReachingLaw("linear_plus_sat", (ks, kw, phi), positive(ks, kw, phi), -ks * S - kw * _sat(phi))
+
+
+def power_plus_sat() -> ReachingLaw:
+    """ftntsmc_bl: ``-kap1 sig^nu1(s) - kap2 sig^nu2(s) - kw sat(s/phi)``."""
+    params, conds, u = _power_terms()
+    kw, phi = sp.symbols("kw phi", positive=True)
+    return ReachingLaw("power_plus_sat", params + (kw, phi), conds + positive(kw, phi), u - kw * _sat(phi))
+
+
+def sat_switch() -> ReachingLaw:
+    """ntsmc_bl: ``-kw sat(s/phi)``."""
+    kw, phi = sp.symbols("kw phi", positive=True)
+    return ReachingLaw("sat_switch", (kw, phi), positive(kw, phi), -kw * _sat(phi))

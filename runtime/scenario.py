@@ -195,6 +195,10 @@ def validate(scen: dict) -> None:
             width = len(rows[0])
             for i, r in enumerate(rows):
                 _vector(r, f"{key}.{part}[{i}]", width)
+    if "chirp" in scen["disturbance"]:                # frequency growth (rad/s^2) per joint
+        _vector(scen["disturbance"]["chirp"], "disturbance.chirp", n)
+    if "chirp" in scen["reference"]:
+        raise ScenarioError("reference.chirp is not supported (only the disturbance may chirp)")
     limits = scen.get("limits", {})
     if not isinstance(limits, dict):
         raise ScenarioError("[limits] must be a table")

@@ -18,7 +18,9 @@ from . import scenario as scenario_mod
 from .build import BuildError, check_sources, function_entry, generated_dir, load_function, manifest, open_shared
 
 MAX_LOG_BYTES = 2**30      # one run's in-memory log
-CONTROLLER_IDS = ("proposed", "ftdo", "sto", "ndo", "nftsmc", "ftntsmc", "ntsmc")
+CONTROLLER_IDS = ("proposed", "ftdo", "sto", "ndo", "nftsmc", "ftntsmc", "ntsmc")   # SPEC §6
+VARIANT_IDS = ("nftsmc_bl", "ftntsmc_bl", "ntsmc_bl")   # boundary layer: sat(s/phi) for sign(s)
+ALL_IDS = CONTROLLER_IDS + VARIANT_IDS
 
 
 class SimulationError(RuntimeError):
@@ -78,16 +80,18 @@ def _ordered(values: dict, names: list[str], where: str) -> np.ndarray:
 
 
 def _sines(section: dict, nq: int, where: str) -> tuple[int, np.ndarray]:
-    """[offset (nq), freq, sin, cos (nq x K each, row-major)] for the C loop."""
+    """[offset (nq), freq, sin, cos (nq x K each, row-major), chirp (nq)] for the C loop.
+    ``chirp`` (disturbance only, default 0): frequency growth r_i, phase w t + r_i t^2 / 2."""
     try:
         off = np.asarray(section["offset"], float).reshape(nq)
         parts = [np.asarray(section[k], float) for k in ("freq", "sin", "cos")]
+        chirp = np.asarray(section.get("chirp", [0.0] * nq), float).reshape(nq)
     except (KeyError, ValueError) as e:
         raise scenario_mod.ScenarioError(f"{where} needs offset, freq, sin, cos for {nq} joints ({e})") from None
     K = max(p.shape[1] if p.ndim == 2 else 0 for p in parts)
     if any(p.shape != (nq, K) for p in parts):
         raise scenario_mod.ScenarioError(f"{where}.freq, sin and cos must all be {nq} x K lists")
-    return K, np.concatenate([off] + [p.ravel() for p in parts])
+    return K, np.concatenate([off] + [p.ravel() for p in parts] + [chirp if where == "disturbance" else 0 * chirp])
 
 
 def check_conditions(entry: dict, values: dict) -> None:
@@ -120,8 +124,8 @@ def check_conditions(entry: dict, values: dict) -> None:
 def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     """Resolve a scenario into the arrays of one run, validating what the C code would not."""
     scenario_mod.validate(scen)
-    if controller not in CONTROLLER_IDS:
-        raise scenario_mod.ScenarioError(f"controller must be one of {', '.join(CONTROLLER_IDS)} (got {controller!r})")
+    if controller not in ALL_IDS:
+        raise scenario_mod.ScenarioError(f"controller must be one of {', '.join(ALL_IDS)} (got {controller!r})")
     model = scen["model"]
     if model not in manifest()["models"] or controller not in manifest()["models"][model]["controllers"]:
         raise scenario_mod.ScenarioError(f"model {model!r} has no generated {controller} step (run derive-all)")
@@ -228,11 +232,13 @@ def _sines_rate(K, spec, nq, t: np.ndarray) -> np.ndarray:
 
 
 def _sines_eval(K, spec, nq, t):
-    """sines() of loop.c at t, term by term in its order, so that both loops agree bit for bit."""
-    off, (w, a, b) = spec[:nq], spec[nq:].reshape(3, nq, K)
+    """sines() of loop.c at t, term by term in its order, so that both loops agree bit for bit
+    (value, and for chirp = 0 its two derivatives; spec as ``_sines``)."""
+    off, (w, a, b), r = spec[:nq], spec[nq:nq * (1 + 3 * K)].reshape(3, nq, K), spec[nq * (1 + 3 * K):]
     x, dx, ddx = off.copy(), np.zeros(nq), np.zeros(nq)
     for j in range(K):
-        sn, cs = np.sin(w[:, j] * t), np.cos(w[:, j] * t)
+        phi = w[:, j] * t + (0.5 * r * t * t if np.any(r) else 0.0)
+        sn, cs = np.sin(phi), np.cos(phi)
         x = x + (a[:, j] * sn + b[:, j] * cs)
         dx = dx + w[:, j] * (a[:, j] * cs - b[:, j] * sn)
         ddx = ddx - w[:, j] * w[:, j] * (a[:, j] * sn + b[:, j] * cs)

@@ -96,10 +96,10 @@ def sig(x, r):
     return np.sign(x) * np.abs(x) ** r
 
 
-def numpy_closed_loop(scen, case=1, amp=1.0):
+def numpy_closed_loop(scen, case=1, amp=1.0, chirp=0.0):
     """SPEC §5 with the proposed controller, written from the spec alone (closed-form 2-link arm);
     with ``limits.tau_max`` the applied torque is clipped and drives observer and plant (§9).
-    tau_d is SPEC §5's times ``amp``; rows: t, q, tau, s, D, D_hat, k3."""
+    tau_d is SPEC §5's times ``amp``, every phase w t + chirp t^2 / 2; rows: t, q, tau, s, D, D_hat, k3."""
     tau_max = np.array(scen.get("limits", {}).get("tau_max", [np.inf, np.inf]), float)
     g = scen["gains"]
     h, n_steps = scen["h"], int(round(scen["horizon"] / scen["h"]))
@@ -121,7 +121,8 @@ def numpy_closed_loop(scen, case=1, amp=1.0):
     tru = arm(scen["plant"]["m"], scen["plant"]["l"], scen["plant"]["g"])
     pl = scen["plant"]
     fric = lambda dq: np.array(pl["Fc"]) * np.tanh(dq / pl["vs"]) + np.array(pl["Fv"]) * dq
-    tau_d = lambda t: amp * np.array([0.5 * np.sin(2 * t) + 0.3 * np.cos(3 * t), 0.4 * np.sin(3 * t) + 0.2])
+    tau_d = lambda t: amp * np.array([0.5 * np.sin(2 * t + chirp * t * t / 2) + 0.3 * np.cos(3 * t + chirp * t * t / 2),
+                                      0.4 * np.sin(3 * t + chirp * t * t / 2) + 0.2])
     ref = lambda t: (np.array([np.sin(t), np.cos(t)]), np.array([np.cos(t), -np.sin(t)]), np.array([-np.sin(t), -np.cos(t)]))
 
     def accel(NBG, q, dq, tau, with_friction):

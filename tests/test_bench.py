@@ -3,6 +3,7 @@ quick run produces every figure under its stable key. Timings are never asserted
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import subprocess
 import sys
@@ -83,7 +84,9 @@ QUICK_KEYS = ("fd_ns.n2.ftsmc", "fd_ns.n2.casadi_recursive", "fd_ns.n2.pinocchio
               *(f"{kind}.{robot}.{who}" for robot in ("ur5", "panda") for kind in ("fd_ns", "id_ns")
                 for who in ("ftsmc", "casadi_recursive", "pinocchio_cxx")),
               "derive_s.ur5", "derive_s.panda", "goals.fd_ur5_vs_recursive", "goals.fd_panda_vs_pinocchio",
-              "goals.id_panda_vs_recursive", "goals.derive_7dof_s")
+              "goals.id_panda_vs_recursive", "goals.derive_7dof_s") + (
+    ("campaign.runs_per_s.w1", "campaign.runs_per_s.w2", "campaign.overhead")
+    if all(importlib.util.find_spec(m) for m in ("distributed", "pandas", "pyarrow")) else ())   # campaign extra
 
 
 def _missing(doc, paths) -> list[str]:
@@ -145,7 +148,8 @@ def test_quick_run_reports_every_key(tmp_path):
     assert res["firmware"] == {"not_measured": "disabled (--no-firmware)"}
     text = md.read_text()
     for heading in ("## Machine", "## Goals", "## 1. Forward dynamics", "## 2. Controller step",
-                    "## 3. Closed loop", "## 4. `derive-all`", "## 5. Robots from URDF", "## Firmware (Cortex-M4F, QEMU mps2-an386)"):
+                    "## 3. Closed loop", "## 4. `derive-all`", "## 5. Robots from URDF", "## 6. Campaigns on Dask",
+                    "## Firmware (Cortex-M4F, QEMU mps2-an386)"):
         assert heading in text
 
 

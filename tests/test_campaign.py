@@ -80,6 +80,19 @@ def test_rows_resimulated_by_independent_numpy(small, tmp_path, numpy_loop):
             assert row[f"observer_rms.{j + 1}"] == pytest.approx(rms, rel=1e-6, abs=1e-9)
 
 
+def test_chirp_disturbance_c_loop_equals_numpy(numpy_loop):
+    """disturbance.chirp = r: every term's frequency grows as w + r t (the observers campaign)."""
+    from ftsmc.runtime import scenario
+    from ftsmc.runtime.simulate import simulate
+    scen = scenario.load(overrides=["horizon=0.3", "log_every=1", "disturbance.chirp=[40.0, 40.0]"])
+    tr = simulate(scen, "proposed", 1, backend="c")
+    ref = numpy_loop(scen, 1, chirp=40.0)
+    got = np.column_stack([tr.t, tr.q, tr.tau, tr.s, tr.D, tr.D_hat, tr.k3])
+    assert np.max(np.abs(got - ref) / np.maximum(1.0, np.abs(ref).max(0))) < 1e-9
+    plain = numpy_loop(scenario.load(overrides=["horizon=0.3", "log_every=1"]), 1)
+    assert np.abs(plain[:, 7:9] - ref[:, 7:9]).max() > 1e-3            # the chirp changes D
+
+
 def _run(camp, out, workers):
     return execute.run(camp, out, workers=workers, progress=False)
 

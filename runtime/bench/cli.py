@@ -9,6 +9,7 @@ from pathlib import Path
 from .. import files
 from .. import scenario as scenario_mod
 from ..build import compiler, generated_dir
+from .campaign import bench_campaign
 from .derive_all import bench_derive
 from .forward import bench_forward
 from .harness import Modes, not_measured, say
@@ -58,6 +59,7 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
     res["step_ns"] = bench_steps(modes, scen)
     res["loop_s"], res["loop_check"] = bench_loop(modes, scen)
     res["compare_s"] = bench_compare(modes, scen)
+    res["campaign"] = bench_campaign(modes)
     res["firmware"], fw_section = bench_firmware(modes, firmware)
     res["goals"] = goals(res)
     return res, fw_section

@@ -9,7 +9,8 @@ from .harness import measured, not_measured
 from .robots import ROBOTS
 
 GOALS = {"fd_n2_vs_recursive": 1.0, "fd_n6_vs_recursive": 1.2, "fd_vs_pinocchio": 10.0,
-         "loop_c_vs_numpy": 200.0, "derive_default_s": 10.0, "derive_n6_s": 30.0}
+         "loop_c_vs_numpy": 200.0, "derive_default_s": 10.0, "derive_n6_s": 30.0,
+         "campaign_speedup_w2": 1.8, "campaign_overhead": 0.05, "campaign_montecarlo_1000_s": 30.0}
 
 
 def median_ratio(a, b) -> float | None:
@@ -41,6 +42,14 @@ def goals(res: dict) -> dict:
     goal("derive_n6_s", d["n6"]["median"] if measured(d.get("n6")) else None, GOALS["derive_n6_s"],
          what="derive-all --arm 6:dm (s, < 30)")
     report_robots.goals(res, goal)
+    camp = res.get("campaign", {})
+    ok = "runs_per_s" in camp
+    goal("campaign_speedup_w2", camp["speedup_w2"] if ok else None, GOALS["campaign_speedup_w2"], "higher",
+         "campaign, 2 Dask workers / 1 worker (speed-up, >= 1.8)")
+    goal("campaign_overhead", camp["overhead"] if ok else None, GOALS["campaign_overhead"],
+         what="campaign, 1 worker vs in-process loop (overhead, <= 0.05)")
+    goal("campaign_montecarlo_1000_s", camp["montecarlo_1000_s"] if ok else None,
+         GOALS["campaign_montecarlo_1000_s"], what="montecarlo, 1000 samples of one controller (s, < 30)")
     return out
 
 
@@ -163,6 +172,9 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
     L.append("")
 
     L += report_robots.section(res)
+    if "campaign" in res:
+        from .campaign import markdown as campaign_markdown
+        L += campaign_markdown(res["campaign"])
 
     if fw_section:
         L += [fw_section.rstrip(), ""]

@@ -17,6 +17,8 @@ def register(sub) -> None:
                    help="worker processes of the local Dask cluster (default: one per core; 0: serial, no Dask)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use an existing Dask cluster, e.g. tcp://host:8786 (--workers is then ignored)")
+    p.add_argument("--controllers", default=None, metavar="ID,ID",
+                   help="run these controllers instead of the campaign's (comma-separated)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change the campaign's scenario, e.g. --set horizon=5 (repeatable)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -28,7 +30,8 @@ def run(args) -> int:
     from . import execute, figures
     if args.workers is not None and args.workers < 0:
         raise spec.CampaignError(f"--workers must be >= 0 (got {args.workers})")
-    camp = spec.load(args.campaign, args.samples, args.set)
+    ids = None if args.controllers is None else [c.strip() for c in args.controllers.split(",")]
+    camp = spec.load(args.campaign, args.samples, args.set, ids)
     if args.workers != 0 or args.scheduler:
         execute.require("distributed")
     rows = execute.run(camp, args.out, args.workers, args.scheduler, progress=not args.quiet)

@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import scenario as scenario_mod
-from ..simulate import CONTROLLER_IDS
+from ..simulate import ALL_IDS
 
 BUILTIN = ("scaling", "montecarlo", "pareto", "observers")
 _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samples", "chunk", "figures",
@@ -216,9 +216,7 @@ def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
         elif rest == "freq":
             d["freq"] = [[v * value for v in row] for row in d["freq"]]
         else:
-            if "chirp" not in scenario_mod.load().get("disturbance", {}):
-                raise CampaignError("dist.chirp: not yet (the scenario's disturbance has no chirp field)")
-            d["chirp"] = value
+            d["chirp"] = [value] * scenario_mod.n_joints(scen)
     elif head == "scale" and rest:
         names = (scales or {}).get(rest)
         if names is None:
@@ -287,9 +285,11 @@ def _dist(v, where: str) -> tuple[str, tuple]:
     return kind, args
 
 
-def load(name_or_path: str | Path, samples: int | None = None, overrides: list[str] = ()) -> Campaign:
-    """A built-in campaign by name or a campaign file, validated; ``samples`` and ``overrides``
-    (``key=value`` scenario changes, applied after [set]) as on the command line."""
+def load(name_or_path: str | Path, samples: int | None = None, overrides: list[str] = (),
+         controllers: list[str] | None = None) -> Campaign:
+    """A built-in campaign by name or a campaign file, validated; ``samples``, ``overrides``
+    (``key=value`` scenario changes, applied after [set]) and ``controllers`` (instead of the
+    file's) as on the command line."""
     text = str(name_or_path)
     path = builtin_path(text) if text in BUILTIN else Path(text)
     try:
@@ -312,12 +312,14 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
         if not isinstance(raw["robot"], str):
             raise CampaignError(f"robot must be a model name (got {raw['robot']!r})")
         base["model"] = raw["robot"]
+    if controllers is not None:
+        raw = {**raw, "controllers": list(controllers)}
     controllers = raw.get("controllers", ["proposed"])
     if not isinstance(controllers, list) or not controllers or len(set(controllers)) != len(controllers):
         raise CampaignError("controllers must be a non-empty list of distinct controller ids")
     for c in controllers:
-        if c not in CONTROLLER_IDS:
-            raise CampaignError(f"controllers: {c!r} is not one of {', '.join(CONTROLLER_IDS)}")
+        if c not in ALL_IDS:
+            raise CampaignError(f"controllers: {c!r} is not one of {', '.join(ALL_IDS)}")
     seed = _number(raw.get("seed", 0), "seed", integer=True, low=0)
     n_samples = _number(raw.get("samples", 1), "samples", integer=True, low=1)
     chunk = _number(raw.get("chunk", 16), "chunk", integer=True, low=1)

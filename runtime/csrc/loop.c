@@ -20,20 +20,22 @@
 #define FD_IW MAXI(XCAT(FD, _SZ_IW), 1)
 #define FD_W MAXI(XCAT(FD, _SZ_W), 1)
 
-/* x_i(t) = off_i + sum_j (a_ij sin(w_ij t) + b_ij cos(w_ij t)) and its first two derivatives;
- * spec = [off (NQ), w (NQ*K), a (NQ*K), b (NQ*K)], row-major per joint. */
+/* x_i(t) = off_i + sum_j (a_ij sin(phi_ij) + b_ij cos(phi_ij)), phi_ij = w_ij t + r_i t^2 / 2 (a chirp:
+ * frequency w_ij + r_i t), and for r = 0 its first two derivatives;
+ * spec = [off (NQ), w (NQ*K), a (NQ*K), b (NQ*K), r (NQ)], row-major per joint. */
 static void sines(int K, const double *spec, double t, double *x, double *dx, double *ddx) {
-    const double *off = spec, *frq = spec + NQ, *a = frq + NQ * K, *b = a + NQ * K;
+    const double *off = spec, *frq = spec + NQ, *a = frq + NQ * K, *b = a + NQ * K, *r = b + NQ * K;
     int i, j;
     for (i = 0; i < NQ; ++i) {
         x[i] = off[i];
         if (dx) dx[i] = 0.0;
         if (ddx) ddx[i] = 0.0;
         for (j = 0; j < K; ++j) {
-            double w = frq[i * K + j], ai = a[i * K + j], bi = b[i * K + j], sn, cs;
+            double w = frq[i * K + j], ai = a[i * K + j], bi = b[i * K + j], sn, cs, phi;
             if (ai == 0.0 && bi == 0.0) continue;          /* padding of shorter sums */
-            sn = sin(w * t);
-            cs = cos(w * t);
+            phi = r[i] != 0.0 ? w * t + 0.5 * r[i] * t * t : w * t;
+            sn = sin(phi);
+            cs = cos(phi);
             x[i] += ai * sn + bi * cs;
             if (dx) dx[i] += w * (ai * cs - bi * sn);
             if (ddx) ddx[i] -= w * w * (ai * sn + bi * cs);
