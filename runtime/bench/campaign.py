@@ -85,7 +85,7 @@ def markdown(fig: dict) -> list[str]:
           f"| campaign, 1 Dask worker | {r['w1']:.2f} | {r['w1'] / r['in_process']:.3f} |",
           f"| campaign, 2 Dask workers | {r['w2']:.2f} | {r['w2'] / r['in_process']:.3f} |", "",
           f"Overhead of 1 worker against the in-process loop: {fig['overhead']:+.1%}; 2-worker speed-up over "
-          f"1 worker: {fig['speedup_w2']:.2f}x. Built-in `montecarlo` with {fig['montecarlo_samples']} samples "
-          f"of one controller on 2 workers, cluster start included: {fig['montecarlo_s']:.1f} s"
+          f"1 worker: {fig['speedup_w2']:.2f}x. Built-in `montecarlo` (6 s horizon) with {fig['montecarlo_samples']} "
+          f"samples of one controller on 2 workers, cluster start included: {fig['montecarlo_s']:.1f} s"
           + (f" (extrapolated to 1000: {fig['montecarlo_1000_s']:.1f} s)" if fig["extrapolated"] else "") + ".", ""]
     return L
