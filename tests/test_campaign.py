@@ -43,8 +43,8 @@ def small(tmp_path):
 def test_sample_inputs_come_from_seed_and_index_alone(small):
     camp = spec.load(small)
     assert camp.n_runs == 6
-    for i in (0, 4):
-        rng = np.random.default_rng(np.random.SeedSequence([7, i]))
+    for i in (0, 4):                                                # run 4 = grid point 1, sample 1
+        rng = np.random.default_rng(np.random.SeedSequence([7, i % 3]))
         expect = [rng.uniform(0.7, 1.3), rng.uniform(0.2, 0.4), rng.uniform(0.5, 1.5), rng.uniform(0.1, 1.0)]
         d = rng.standard_normal(2)
         got = camp.inputs(i)
@@ -52,6 +52,8 @@ def test_sample_inputs_come_from_seed_and_index_alone(small):
         np.testing.assert_array_equal([got["d.1"], got["d.2"]], d / np.linalg.norm(d))
         assert got["gains.kap1"] == (6.0 if i < 3 else 10.0)
     assert camp.inputs(4) == spec.load(small, samples=3).inputs(4)
+    same = {k: v for k, v in camp.inputs(1).items() if k != "gains.kap1"}
+    assert same == {k: v for k, v in camp.inputs(4).items() if k != "gains.kap1"}   # paired across the grid
 
 
 def test_rows_resimulated_by_independent_numpy(small, tmp_path, numpy_loop):

@@ -33,11 +33,12 @@ def require(module: str):
 
 
 def run_one(camp: Campaign, controller: str, i: int) -> dict:
-    """One row: run index, controller, inputs, resolved initial state, metrics per joint, divergence."""
+    """One row: run index, sample (draw) index, controller, inputs, resolved initial state, metrics per
+    joint, divergence."""
     scen, inputs = camp.scenario_for(i)
     scen["log_every"] = 1
     n = camp.n_joints
-    row = {"run": i, "controller": controller, **inputs}
+    row = {"run": i, "sample": i % camp.samples, "controller": controller, **inputs}
     case = scen["cases"][0]
     row.update({f"q0.{j + 1}": float(case["q0"][j]) for j in range(n)})
     row.update({f"dq0.{j + 1}": float(case["dq0"][j]) for j in range(n)})

@@ -95,8 +95,8 @@ def _verdicts(camp: Campaign, per: dict) -> list[tuple[str, str, str]]:
             claims.append((f"{c}: settling time levels off as c grows (c = {hi['c']:g} within 2x of c = {lo['c']:g})",
                            verdicts.yes_no(grow <= 2.0),
                            f"{lo['settling_worst']:.3g} s -> {hi['settling_worst']:.3g} s (x{grow:.2f}); "
-                           f"peak |tau| {lo['peak_tau']:.3g} -> {hi['peak_tau']:.3g} N m"))
-    if "ecdf" in camp.figures or "pareto" in camp.figures:
+                           f"peak abs(tau) {lo['peak_tau']:.3g} -> {hi['peak_tau']:.3g} N m"))
+    if "ecdf" in camp.figures:
         med = {c: per[c]["settling_time"]["median"] for c in names}
         p90 = {c: per[c]["settling_time"]["p90"] for c in names}
         if "proposed" in names:
@@ -111,9 +111,15 @@ def _verdicts(camp: Campaign, per: dict) -> list[tuple[str, str, str]]:
                        verdicts.yes_no(not dominated),
                        "dominated by " + (", ".join(dominated) if dominated else "none") + " (at some point of its front)"))
     if "observers" in camp.figures and "proposed" in names:
-        bestrms = {c: min((p["observer_rms"] for p in per[c]["sweep"]), default=math.nan) for c in names}
-        claims.append(("the AFTDO reaches the smallest observer RMS error over its sweep",
-                       verdicts.smallest(bestrms, "proposed"), ", ".join(f"{c} {_f(bestrms[c])}" for c in names)))
+        key = _sweep_key(camp)
+        at1 = {c: next((p["observer_rms"] for p in per[c]["sweep"] if p[key] == 1.0), math.nan) for c in names}
+        claims.append(("at the default gains the AFTDO has the smallest observer RMS error",
+                       verdicts.smallest(at1, "proposed"), ", ".join(f"{c} {_f(at1[c])}" for c in names)))
+        fronts = {c: _front(per[c]["sweep"], "chattering_hp", "observer_rms") for c in names}
+        dominated = [c for c in names if c != "proposed" and _dominates(fronts[c], fronts["proposed"])]
+        claims.append(("no other observer is more accurate at less chattering than the AFTDO somewhere on its sweep",
+                       verdicts.yes_no(not dominated),
+                       "AFTDO front point beaten in both by " + (", ".join(dominated) if dominated else "none")))
     return claims
 
 
@@ -121,9 +127,10 @@ def _f(v) -> str:
     return "n/a" if v is None or not math.isfinite(v) else f"{v:.4g}"
 
 
-def _front(sweep: list[dict]) -> list[tuple[float, float]]:
-    """(peak torque, worst settling) points not dominated by another point of the same sweep."""
-    pts = [(p["peak_tau"], p["settling_worst"]) for p in sweep if p["settling_worst"] is not None]
+def _front(sweep: list[dict], x: str = "peak_tau", y: str = "settling_worst") -> list[tuple[float, float]]:
+    """(x, y) points (lower is better in both) not dominated by another point of the same sweep."""
+    pts = [(p[x], p[y]) for p in sweep if p[y] is not None and p[x] is not None
+           and math.isfinite(p[x]) and math.isfinite(p[y])]
     return sorted(p for p in pts if not any(q[0] <= p[0] and q[1] <= p[1] and q != p for q in pts))
 
 
@@ -148,13 +155,16 @@ def summary_markdown(camp: Campaign, s: dict) -> str:
                      f"{_f(p['min_rho'])} | {p['reach_bound_met'] or 'n/a'} |")
     key = s["sweep"]
     if key:
-        lines += ["", f"Per value of {key} (settling: worst over joints and draws; peak abs(tau): max; "
-                      "chattering_hp, observer_rms: medians):", "",
+        obs = "observers" in camp.figures
+        caption = (f"Per value of {key}: observer RMS error (rad/s², median) / chattering_hp (N m, median):" if obs
+                   else f"Per value of {key} (worst settling time over joints and draws / max peak abs(tau)):")
+        lines += ["", caption, "",
                   "| controller | " + " | ".join(f"{key} = {p[key]:g}" if isinstance(p[key], (int, float)) else str(p[key])
                                               for p in next(iter(s["controllers"].values()))["sweep"]) + " |",
                   "|---|" + "---|" * len(camp.grid[0][1])]
         for c, p in s["controllers"].items():
-            cells = [f"{_f(q['settling_worst'])} s / {_f(q['peak_tau'])} N m" for q in p["sweep"]]
+            cells = [f"{_f(q['observer_rms'])} / {_f(q['chattering_hp'])}" if obs else
+                     f"{_f(q['settling_worst'])} s / {_f(q['peak_tau'])} N m" for q in p["sweep"]]
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
     if s["verdicts"]:
         lines += ["", verdicts.table(s["verdicts"])]
@@ -200,10 +210,10 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
                     ax[0, 1].plot(x, [p["peak_tau"] for p in sw], "o-", color=col, label=c, ms=3)
                 elif kind == "pareto":
                     pt = np.array([p["peak_tau"] for p in sw])
-                    ax[0, 0].plot(pt, st, "o-", color=col, label=c, ms=3, alpha=0.6)
+                    ax[0, 0].plot(pt, st, "o", color=col, ms=3, alpha=0.5)
                     front = _front(sw)
                     if front:
-                        ax[0, 0].plot(*zip(*front), "s", color=col, ms=6, mfc="none")
+                        ax[0, 0].plot(*zip(*front), "s-", color=col, ms=5, mfc="none", label=c)
                 else:
                     ax[0, 0].plot([p["chattering_hp"] for p in sw], [p["observer_rms"] for p in sw], "o-",
                                   color=col, label=c, ms=3)
@@ -213,9 +223,9 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
                 ax[0, 1].set(xscale="log", yscale="log", xlabel="initial error scale c (rad)",
                              ylabel="peak |tau| (N m)", title="peak torque (max over joints and directions)")
             elif kind == "pareto":
-                ax[0, 0].set(xscale="log", xlabel="peak |tau|, max over joints and draws (N m)",
+                ax[0, 0].set(xscale="log", yscale="log", xlabel="peak |tau|, max over joints and draws (N m)",
                              ylabel="worst settling time (s)",
-                             title=f"{camp.name}: sweep of {key} (squares: Pareto front per controller)")
+                             title=f"{camp.name}: sweep of {key} (dots: sweep points; lines: Pareto fronts)")
             else:
                 ax[0, 0].set(xscale="log", yscale="log", xlabel="chattering_hp, median (N m)",
                              ylabel="observer RMS error, median (rad/s²)", title=f"{camp.name}: sweep of {key}")

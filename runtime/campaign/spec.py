@@ -26,9 +26,10 @@ frequencies), ``dist.chirp`` (frequency growth per second, see the scenario's [d
 ``limits.tau_max``; any other dotted scenario path (``plant.Fc``, ``controllers.ndo.L``,
 ``horizon``). A scalar given for a per-joint list sets every joint; ``plant.Fc2`` sets joint 2.
 
-Sample i (run index over grid points x draws, i = grid_index * samples + draw) draws every random
-input from ``numpy.random.default_rng(SeedSequence([seed, i]))`` in file order (then the random
-direction), so a row never depends on how runs are spread over processes.
+Run i = grid_index * samples + sample. Sample k (0 .. samples - 1) draws every random input from
+``numpy.random.default_rng(SeedSequence([seed, k]))`` in file order (then the random directions),
+so a row never depends on how runs are spread over processes, and every grid point sees the same
+draws (a sweep compares like with like).
 """
 from __future__ import annotations
 
@@ -98,15 +99,15 @@ class Campaign:
         return json.dumps(self.source, sort_keys=True, default=str)
 
     def inputs(self, i: int) -> dict:
-        """Sample i's swept and sampled inputs by key (grid first, then draws, file order)."""
+        """Run i's swept and sampled inputs by key (grid first, then draws, file order)."""
         if not 0 <= i < self.n_runs:
             raise CampaignError(f"sample index must be in 0..{self.n_runs - 1} (got {i})")
-        g, _ = divmod(i, self.samples)
+        g, k = divmod(i, self.samples)
         out = {}
         sizes = [len(v) for _, v in self.grid]
-        for (key, values), k in zip(self.grid, np.unravel_index(g, sizes) if sizes else ()):
-            out[key] = values[int(k)]
-        rng = _rng(self.seed, i)
+        for (key, values), j in zip(self.grid, np.unravel_index(g, sizes) if sizes else ()):
+            out[key] = values[int(j)]
+        rng = _rng(self.seed, k)
         for key, (kind, args) in self.sample:
             out[key] = _draw(rng, kind, args)
         n = self.n_joints
