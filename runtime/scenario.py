@@ -22,7 +22,7 @@ class ScenarioError(ValueError):
 # lists every one; nominal/plant entries are checked against the model's manifest (simulate).
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
             "disturbance", "reference", "gains", "controllers", "cases")
-SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos"),
+SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos", "chirp"),
                 "reference": ("offset", "freq", "sin", "cos")}
 CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
@@ -197,8 +197,6 @@ def validate(scen: dict) -> None:
                 _vector(r, f"{key}.{part}[{i}]", width)
     if "chirp" in scen["disturbance"]:                # frequency growth (rad/s^2) per joint
         _vector(scen["disturbance"]["chirp"], "disturbance.chirp", n)
-    if "chirp" in scen["reference"]:
-        raise ScenarioError("reference.chirp is not supported (only the disturbance may chirp)")
     limits = scen.get("limits", {})
     if not isinstance(limits, dict):
         raise ScenarioError("[limits] must be a table")
