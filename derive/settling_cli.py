@@ -178,9 +178,9 @@ def observed_worst(sc: dict, n_random: int, seed: int = 0) -> dict:
     dq_ref = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
     cases = list(sc["cases"]) + [{"q0": list(q_ref + rng.uniform(-1, 1, q_ref.size)),
                                   "dq0": list(dq_ref + rng.uniform(-1, 1, q_ref.size))} for _ in range(n_random)]
-    from ftsmc.runtime.scenario import controller_values
+    from ftsmc.runtime.simulate import controller_gains
     run = dict(sc, cases=cases, log_every=1)
-    gains = controller_values(sc, "proposed")
+    gains = controller_gains(sc, "proposed")
     worst, rho_min, ratio, reach = 0.0, np.inf, 0.0, 0.0
     for k in range(1, len(cases) + 1):
         m = metrics.compute(simulate(run, "proposed", k), sc.get("settle_tol", 1e-3), gains)

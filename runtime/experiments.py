@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from . import files, metrics, scenario, verdicts
 from .build import manifest
-from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, simulate
+from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, controller_gains, simulate
 
 MARKER = ".ftsmc-run"             # lists the files a run wrote into --out (runtime.files)
 FULL_RATE_LOG_BYTES = 2**28       # above this, metrics use the log_every-decimated log
@@ -60,7 +60,7 @@ def _full_rate(scen: dict) -> bool:
 def _run(scen: dict, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
     """One run and its metrics; the returned trajectory is at the rate the metrics used."""
     traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case, plant=plant)
-    m = metrics.compute(traj, scen.get("settle_tol", 1e-3), scenario.controller_values(scen, controller))
+    m = metrics.compute(traj, scen.get("settle_tol", 1e-3), controller_gains(scen, controller))
     m["joints"] = manifest()["models"][scen["model"]]["joints"]      # column j of q, tau, ...
     return traj, m
 

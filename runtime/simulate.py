@@ -94,6 +94,14 @@ def _sines(section: dict, nq: int, where: str) -> tuple[int, np.ndarray]:
     return K, np.concatenate([off] + [p.ravel() for p in parts] + [chirp if where == "disturbance" else 0 * chirp])
 
 
+def controller_gains(scen: dict, controller: str) -> dict[str, float]:
+    """The controller's own parameters by name (its step's ``p`` entries: nominal arm, gains, h),
+    e.g. for metrics.compute: a law without kap1/kap2 gets no reach bound."""
+    values = scenario_mod.controller_values(scen, controller)
+    port = next(p for p in function_entry(f"{scen['model']}_{controller}_step")["inputs"] if p["name"] == "p")
+    return {n: values[n] for n in port["entries"] if n in values}
+
+
 def check_conditions(entry: dict, values: dict) -> None:
     """The gain conditions recorded in the manifest (e.g. ``1 < b < 2``), checked by name."""
     import ast

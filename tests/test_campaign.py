@@ -246,3 +246,13 @@ def test_cli_writes_rows_summary_and_figure(tmp_path, small):
     r = _cli(str(other), "--out", str(tmp_path), "--workers", "0", "--quiet")
     assert r.returncode == 2 and "different campaign" in r.stderr
     assert not math.isnan(rows["IAE.1"].iloc[0])
+
+
+def test_reach_bound_only_for_laws_with_power_terms():
+    """ntsmc (-kw sign(s)) has no kap1/kap2 terms, so no reach bound, even though [gains] holds them."""
+    from ftsmc.runtime import scenario
+    from ftsmc.runtime.simulate import controller_gains, simulate
+    sc = scenario.load(overrides=["horizon=1.5", "log_every=1"])
+    m = {c: metrics.compute(simulate(sc, c, 1), gains=controller_gains(sc, c)) for c in ("proposed", "ntsmc")}
+    assert m["ntsmc"]["reach_ratio"] == [None, None] and m["ntsmc"]["reach_time"][0] is not None
+    assert m["proposed"]["reach_ratio"][0] is not None and "kap1" not in controller_gains(sc, "ntsmc")

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics, scenario as scenario_mod
-from ..simulate import SimulationError, simulate
+from ..simulate import SimulationError, controller_gains, simulate
 from .spec import Campaign, CampaignError
 
 INSTALL = "pip install 'ftsmc[campaign]'"
@@ -45,7 +45,7 @@ def run_one(camp: Campaign, controller: str, i: int) -> dict:
     tau_max = scenario_mod.tau_max(scen, n)
     try:
         traj = simulate(scen, controller, 1)
-        m = metrics.compute(traj, scen["settle_tol"], scenario_mod.controller_values(scen, controller), tau_max)
+        m = metrics.compute(traj, scen["settle_tol"], controller_gains(scen, controller), tau_max)
         row["diverged"] = False
         row["diverged_at"] = math.nan
     except SimulationError as e:

@@ -225,7 +225,7 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
             elif kind == "pareto":
                 ax[0, 0].set(xscale="log", yscale="log", xlabel="peak |tau|, max over joints and draws (N m)",
                              ylabel="worst settling time (s)",
-                             title=f"{camp.name}: sweep of {key} (dots: sweep points; lines: Pareto fronts)")
+                             title=f"{camp.name}: {key} swept; lines: Pareto fronts")
             else:
                 ax[0, 0].set(xscale="log", yscale="log", xlabel="chattering_hp, median (N m)",
                              ylabel="observer RMS error, median (rad/s²)", title=f"{camp.name}: sweep of {key}")
