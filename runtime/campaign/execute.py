@@ -66,9 +66,10 @@ def run_chunk(camp: Campaign, controller: str, start: int, stop: int):
 
 def chunks(camp: Campaign) -> list[tuple[str, int, int]]:
     """(controller, start, stop) of every task; fixed by the campaign alone (so resume works with
-    any number of workers)."""
+    any number of workers). Sample-major: an interrupted campaign has kept the same samples of
+    every controller."""
     n, k = camp.n_runs, camp.chunk
-    return [(c, a, min(a + k, n)) for c in camp.controllers for a in range(0, n, k)]
+    return [(c, a, min(a + k, n)) for a in range(0, n, k) for c in camp.controllers]
 
 
 def _chunk_path(out: Path, task) -> Path:
@@ -143,7 +144,7 @@ def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | 
         raise CampaignError(f"interrupted: {kept} of {len(chunks(camp))} chunks kept in {out / 'chunks'}; "
                             "rerun the same command to resume") from None
     bar.close()
-    frames = [pd.read_parquet(_chunk_path(out, t)) for t in chunks(camp)]
+    frames = [pd.read_parquet(_chunk_path(out, t)) for t in sorted(chunks(camp), key=lambda t: camp.controllers.index(t[0]))]
     rows = pd.concat(frames, ignore_index=True)
     _atomic_parquet(rows, out / "runs.parquet")
     return rows
