@@ -63,7 +63,8 @@ def summarize(camp: Campaign, rows) -> dict:
         per[c] = {
             "runs": int(len(r)), "diverged": int(r.diverged.sum()),
             "not_settled": int(np.isnan(st).sum() - r.diverged.sum()),
-            "settling_time": _stats(st), "peak_tau": _stats(worst(r, "peak_tau")),
+            "settling_time": _stats(st), "settling_time_1e-2": _stats(worst(r, "settling_time_1e-2")),
+            "peak_tau": _stats(worst(r, "peak_tau")),
             "chattering_hp": _stats(worst(r, "chattering_hp")),
             "observer_rms": _stats(worst(r, "observer_rms")),
             "min_rho": float(np.nanmin(r[joint_columns(r, "min_rho")].to_numpy(float)))
@@ -104,6 +105,11 @@ def _verdicts(camp: Campaign, per: dict) -> list[tuple[str, str, str]]:
                            ", ".join(f"{c} {_f(med[c])}" for c in names)))
             claims.append(("proposed has the smallest 90th-percentile settling time",
                            verdicts.smallest(p90, "proposed"), ", ".join(f"{c} {_f(p90[c])}" for c in names)))
+            for q in ("p90", "max"):
+                v = {c: per[c]["settling_time_1e-2"][q] for c in names}
+                claims.append((f"proposed has the smallest {'90th-percentile' if q == 'p90' else 'worst'} "
+                               "settling time at 1e-2 rad", verdicts.smallest(v, "proposed"),
+                               ", ".join(f"{c} {_f(v[c])}" for c in names)))
     if "pareto" in camp.figures and "proposed" in names:
         fronts = {c: _front(per[c]["sweep"]) for c in names}
         dominated = [c for c in names if c != "proposed" and _dominates(fronts[c], fronts["proposed"])]
@@ -144,13 +150,15 @@ def summary_markdown(camp: Campaign, s: dict) -> str:
     lines = [f"# Campaign {camp.name}", "", camp.description.strip(), "",
              f"{s['runs']} runs ({camp.n_runs} per controller, seed {camp.seed}). "
              "Settling time: worst joint, |e1| <= 1e-3 rad from then on; 'not settled' includes diverged runs.", "",
-             "| controller | runs | diverged | not settled | settling median | p90 | max | peak abs(tau) median | max "
-             "| chattering_hp median | observer_rms median | min rho | reach bound met (rescaled) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| controller | runs | diverged | not settled | settling median | p90 | max | at 1e-2 rad: median | p90 "
+             "| max | peak abs(tau) median | max | chattering_hp median | observer_rms median | min rho "
+             "| reach bound met (rescaled) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c, p in s["controllers"].items():
-        st, pt = p["settling_time"], p["peak_tau"]
+        st, pt, s2 = p["settling_time"], p["peak_tau"], p["settling_time_1e-2"]
         lines.append(f"| {c} | {p['runs']} | {p['diverged']} | {p['not_settled']} | {_f(st['median'])} | "
-                     f"{_f(st['p90'])} | {_f(st['max'])} | {_f(pt['median'])} | {_f(pt['max'])} | "
+                     f"{_f(st['p90'])} | {_f(st['max'])} | {_f(s2['median'])} | {_f(s2['p90'])} | {_f(s2['max'])} | "
+                     f"{_f(pt['median'])} | {_f(pt['max'])} | "
                      f"{_f(p['chattering_hp']['median'])} | {_f(p['observer_rms']['median'])} | "
                      f"{_f(p['min_rho'])} | {p['reach_bound_met'] or 'n/a'} |")
     key = s["sweep"]
@@ -188,16 +196,17 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
     key = _sweep_key(camp)
     for kind in camp.figures:
         if kind == "ecdf":
-            fig, ax = _fig()
-            for i, c in enumerate(camp.controllers):
-                st = np.sort(worst(rows[rows.controller == c], "settling_time"))
-                y = np.arange(1, st.size + 1) / st.size
-                ax[0, 0].step(st[np.isfinite(st)], y[np.isfinite(st)], where="post", label=c,
-                              color=controller_color(c, i))
-            ax[0, 0].set(xlabel="settling time, worst joint (s)", ylabel="fraction of runs settled",
-                         title=f"{camp.name}: settling-time ECDF ({camp.n_runs} samples per controller)")
-            ax[0, 0].grid(alpha=0.3)
-            ax[0, 0].legend(fontsize=8)
+            fig, ax = _fig(2)
+            for k, (metric, tol) in enumerate((("settling_time", "1e-3"), ("settling_time_1e-2", "1e-2"))):
+                for i, c in enumerate(camp.controllers):
+                    st = np.sort(worst(rows[rows.controller == c], metric))
+                    y = np.arange(1, st.size + 1) / st.size
+                    ax[0, k].step(st[np.isfinite(st)], y[np.isfinite(st)], where="post", label=c,
+                                  color=controller_color(c, i))
+                ax[0, k].set(xlabel=f"settling time to {tol} rad, worst joint (s)", ylabel="fraction of runs settled",
+                             title=f"{camp.name}: ECDF at {tol} rad ({camp.n_runs} samples per controller)")
+                ax[0, k].grid(alpha=0.3)
+                ax[0, k].legend(fontsize=8)
         elif kind in ("scaling", "pareto", "observers") and key:
             fig, ax = _fig(2 if kind == "scaling" else 1)
             for i, c in enumerate(camp.controllers):
