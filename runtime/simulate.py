@@ -298,7 +298,7 @@ def to_trajectory(prob: Problem, log: np.ndarray, case: int) -> Trajectory:
     k3 = cols(7) if log.shape[1] > 1 + 7 * n else None
     dqd = _sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
     return Trajectory(prob.controller, case, log[:, 0], cols(0), cols(1), cols(2), cols(3), cols(4), cols(5),
-                      cols(6), k3, prob.h * prob.log_every, dqd)
+                      cols(6), k3, prob.h * prob.log_every, dqd=dqd)
 
 
 PLANTS = ("generated", "mujoco")

@@ -256,3 +256,6 @@ def test_reach_bound_only_for_laws_with_power_terms():
     m = {c: metrics.compute(simulate(sc, c, 1), gains=controller_gains(sc, c)) for c in ("proposed", "ntsmc")}
     assert m["ntsmc"]["reach_ratio"] == [None, None] and m["ntsmc"]["reach_time"][0] is not None
     assert m["proposed"]["reach_ratio"][0] is not None and "kap1" not in controller_gains(sc, "ntsmc")
+    tr = simulate(sc, "proposed", 1)                               # qd' exact: qd = [sin t, cos t]
+    np.testing.assert_allclose(tr.dqd, np.column_stack([np.cos(tr.t), -np.sin(tr.t)]), atol=1e-15)
+    assert m["proposed"]["min_rho"][1] == 0.0                       # e2(0) = 0 on joint 2 (case 1)
