@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from . import files, scenario
-from .build import generated_dir, load_function, manifest, verified_source
+from .build import load_function, manifest, verified_source
 from .ccode import FLOAT_SUFFIX, generate, specialize_powers, work_sizes
 from .simulate import check_conditions
 
@@ -234,7 +234,6 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     if precision == "float":                  # the conditions must also hold after rounding
         check_conditions(step_e, {n: float(np.float32(v)) for n, v in zip(p_names, p)})
 
-    gen = generated_dir()
     bundle: dict[str, str] = {}
     symbols, sizes, provenance = {}, {}, []
     for kind, e in (("step", step_e), ("init", init_e)):

@@ -234,7 +234,7 @@ def run_c(prob: Problem) -> np.ndarray:
 
 def _sines_rate(K, spec, nq, t: np.ndarray) -> np.ndarray:
     """d/dt of the sums of sines at every time of ``t`` (rows x nq): the reference velocity of a log."""
-    off, (w, a, b) = spec[:nq], spec[nq:nq * (1 + 3 * K)].reshape(3, nq, K)
+    w, a, b = spec[nq:nq * (1 + 3 * K)].reshape(3, nq, K)
     wt = w[None] * t[:, None, None]
     return (w[None] * (a[None] * np.cos(wt) - b[None] * np.sin(wt))).sum(-1)
 

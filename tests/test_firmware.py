@@ -105,7 +105,7 @@ def test_export_layout_order_and_determinism(tmp_path):
     enum = [f"FTSMC_P_{n} = {i}" for i, n in enumerate(names)]
     assert all(e in header for e in enum)
     # the copied generated C is byte-identical to generated/ (never edited)
-    gen = export.generated_dir() / entry["files"]["double"]["c"]
+    gen = build.generated_dir() / entry["files"]["double"]["c"]
     assert (a / "src" / gen.name).read_bytes() == gen.read_bytes()
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from ftsmc.runtime import robots, scenario
 from ftsmc.runtime.build import manifest
-from ftsmc.runtime.simulate import Trajectory, problem, run_c, run_python, simulate, to_trajectory
+from ftsmc.runtime.simulate import problem, run_c, run_python, simulate, to_trajectory
 
 ROBOTS = ("ur5", "panda")
 

@@ -34,7 +34,6 @@ draws (a sweep compares like with like).
 from __future__ import annotations
 
 import copy
-import itertools
 import json
 import math
 import re
@@ -131,7 +130,7 @@ class Campaign:
         return scen, inputs
 
     def _initial_state(self, scen: dict, inputs: dict) -> tuple[list, list]:
-        ini, n = self.initial, self.n_joints
+        ini = self.initial
         c = inputs.get("c", ini.get("c"))
         if c is None:
             case = self.base["cases"][ini.get("case", 1) - 1]
