@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -139,7 +140,7 @@ def _path(link: str, parent_of: dict) -> list:
     return out[::-1]
 
 
-def _chain_joints(robot, links, parent_of, children, tip, locked):
+def _chain_joints(links, parent_of, children, tip, locked):
     movable = lambda j: j.type in _MOVABLE and j.name not in locked
     if tip is not None:
         if tip not in links:
@@ -176,7 +177,7 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     for jn in lock:
         if jn not in joints_by_name or joints_by_name[jn].type not in _MOVABLE:
             raise ModelError(f"--lock {jn}: no movable joint of that name")
-    chain_joints = _chain_joints(robot, links, parent_of, children, tip, lock)
+    chain_joints = _chain_joints(links, parent_of, children, tip, lock)
     if len(chain_joints) > MAX_JOINTS:
         raise ModelError(f"the chain has {len(chain_joints)} movable joints; at most {MAX_JOINTS} are supported")
     for j in chain_joints:
@@ -258,7 +259,7 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
                        "R": [[float(x) for x in row] for row in j.R], "p": [float(x) for x in j.p],
                        "axis": [float(x) for x in j.axis]} for j, b in zip(joints, bodies)],
             "limits": {key: [_limit(j, key) for j in chain_joints] for key in ("effort", "velocity", "lower", "upper")}}
-    return _replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
+    return replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
 
 
 def _limit(jt, key: str):
@@ -267,11 +268,6 @@ def _limit(jt, key: str):
     if jt.type == "continuous" and key in ("lower", "upper"):
         return None
     return None if v is None else float(v)
-
-
-def _replace(model: RobotModel, **kw) -> RobotModel:
-    from dataclasses import replace
-    return replace(model, **kw)
 
 
 def spatial_model(name, joints, q, dq, params, fp, F, chain: Chain) -> RobotModel:
