@@ -5,6 +5,7 @@ Plain data only (tomllib); values are looked up by the parameter names of SPEC Â
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import tomllib
 from importlib import resources
@@ -36,18 +37,26 @@ def unknown(key: str, where: str, known) -> ScenarioError:
     return ScenarioError(f"unknown scenario key {where!r}{hint}")
 
 
-def _default() -> dict:
+@functools.cache
+def _parsed_default() -> dict:
     return tomllib.loads(default_path().read_text())
 
 
-def gain_names() -> set[str]:
+def _default() -> dict:
+    """default.toml as a fresh dict (parsed once per process: campaigns validate every run)."""
+    return copy.deepcopy(_parsed_default())
+
+
+@functools.cache
+def gain_names() -> frozenset[str]:
     """Every gain name of every controller: [gains] and each [controllers.<id>] of default.toml."""
-    d = _default()
-    return set(d["gains"]) | {k for t in d["controllers"].values() for k in t}
+    d = _parsed_default()
+    return frozenset(d["gains"]) | {k for t in d["controllers"].values() for k in t}
 
 
-def controller_ids() -> set[str]:
-    return set(_default()["controllers"]) | {"proposed"}
+@functools.cache
+def controller_ids() -> frozenset[str]:
+    return frozenset(_parsed_default()["controllers"]) | {"proposed"}
 
 
 def _check_keys(scen: dict) -> None:

@@ -215,6 +215,8 @@ def _cli(*args):
     ('[sample]\nc = {uniform = [0, 1]}', ["--workers", "-1"], "--workers must be >= 0"),
     ('[sample]\nc = {uniform = [0, 1]}', ["--samples", "x"], "invalid int value"),
     ('[set]\nhorizon = -1.0', [], "horizon must be > 0"),
+    ('figures = ["ecfd"]', [], "figures: unknown kind 'ecfd'"),
+    ('figures = ["pareto"]', [], "has none"),
 ])
 def test_cli_errors_one_line_exit_2(tmp_path, body, args, needle):
     f = tmp_path / "c.toml"
@@ -259,3 +261,81 @@ def test_reach_bound_only_for_laws_with_power_terms():
     tr = simulate(sc, "proposed", 1)                               # qd' exact: qd = [sin t, cos t]
     np.testing.assert_allclose(tr.dqd, np.column_stack([np.cos(tr.t), -np.sin(tr.t)]), atol=1e-15)
     assert m["proposed"]["min_rho"][1] == 0.0                       # e2(0) = 0 on joint 2 (case 1)
+
+
+ROBOT = """
+name = "ur5-small"
+robot = "ur5"
+controllers = ["proposed"]
+seed = 5
+samples = 2
+chunk = 1
+[set]
+horizon = 0.2
+[initial]
+direction = "random"
+[sample]
+"ratio.forearm_link" = {uniform = [0.7, 1.3]}
+c = {uniform = [0.05, 0.2]}
+"""
+
+
+def test_robot_campaign_rows_equal_simulate_of_the_robot_scenario(tmp_path):
+    """robot = "ur5" starts from runtime/scenarios/ur5.toml; ratio.<link> is that body's plant scale
+    (x its nominal scale, 1 here); rows = simulate + metrics of the scenario built by overrides."""
+    from ftsmc.runtime import scenario
+    from ftsmc.runtime.simulate import controller_gains, simulate
+    f = tmp_path / "r.toml"
+    f.write_text(ROBOT)
+    camp = spec.load(f)
+    assert camp.base["model"] == "ur5" and camp.n_joints == 6
+    rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
+    assert len(rows) == 2 and not rows.diverged.any()
+    for _, row in rows.iterrows():
+        q0 = [row[f"q0.{j}"] for j in range(1, 7)]
+        sc = scenario.load(robot="ur5", overrides=[
+            "horizon=0.2", "log_every=1", f"plant.scale.forearm_link={row['ratio.forearm_link']!r}"])
+        sc["cases"] = [{"q0": q0, "dq0": [row[f"dq0.{j}"] for j in range(1, 7)]}]
+        qd0 = np.asarray(sc["reference"]["offset"]) + np.asarray(sc["reference"]["cos"]).sum(1)
+        d = np.array([row[f"d.{j}"] for j in range(1, 7)])
+        np.testing.assert_allclose(q0, qd0 + row["c"] * d, rtol=0, atol=1e-15)
+        m = metrics.compute(simulate(sc, "proposed", 1), sc["settle_tol"], controller_gains(sc, "proposed"),
+                            scenario.tau_max(sc, 6))
+        for j in range(6):
+            for k in ("IAE", "peak_tau", "observer_rms"):
+                assert row[f"{k}.{j + 1}"] == m[k][j]
+    assert rows["ratio.forearm_link"].nunique() == 2
+
+
+def test_robot_campaign_refuses_an_unknown_body(tmp_path):
+    f = tmp_path / "r.toml"
+    f.write_text(ROBOT.replace("ratio.forearm_link", "ratio.fore_arm"))
+    with pytest.raises(spec.CampaignError, match="ur5 has no body fore_arm"):
+        spec.load(f)
+
+
+def test_a_gain_the_controller_lacks_leaves_its_rows_unchanged(tmp_path):
+    """gains.beta_a acts on the AFTDO (proposed) only: the FTDO's rows at both values are the same
+    runs (bit for bit), its sweep keeps one point per scale, the AFTDO's two."""
+    from ftsmc.runtime.campaign import summary
+    f = tmp_path / "o.toml"
+    f.write_text('name = "o"\ncontrollers = ["proposed", "ftdo"]\nsamples = 1\n[set]\nhorizon = 0.3\n'
+                 '[scale]\nobserver = ["k3", "upsilon_a"]\n'
+                 '[grid]\n"scale.observer" = [0.5, 1.0]\n"gains.beta_a" = [0.5, 0.7]\n')
+    camp = spec.load(f)
+    rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
+    metric_cols = [c for c in rows.columns if c.rsplit(".", 1)[-1].isdigit()]
+    for ctrl, same in (("ftdo", True), ("proposed", False)):
+        r = rows[rows.controller == ctrl]
+        a = r[r["gains.beta_a"] == 0.5][metric_cols].reset_index(drop=True)
+        b = r[r["gains.beta_a"] == 0.7][metric_cols].reset_index(drop=True)
+        assert a.equals(b) == same, ctrl
+    assert summary.acting(camp, "ftdo") == {"scale.observer"}
+    assert summary.acting(camp, "proposed") == {"scale.observer", "gains.beta_a"}
+    s = summary.summarize(camp, rows)
+    assert [p["gains.beta_a"] for p in s["controllers"]["ftdo"]["sweep"]] == [None, None]
+    assert len(s["controllers"]["proposed"]["sweep"]) == 4
+    d = summary.at_default(camp, s["controllers"]["proposed"]["sweep"])
+    assert d["scale.observer"] == 1.0 and d["gains.beta_a"] == camp.base["gains"]["beta_a"] == 0.7
+    text = summary.markdown(camp, s)
+    assert "| proposed | gains.beta_a = 0.5 |" in text and "| ftdo | (none act) |" in text

@@ -9,7 +9,6 @@ samples of one controller, cluster start included.
 """
 from __future__ import annotations
 
-import logging
 import tempfile
 import time
 from pathlib import Path
@@ -49,8 +48,7 @@ def bench_campaign(modes: Modes) -> dict:
         t_in = time.perf_counter() - t0
         walls = {}
         for w in (1, 2):
-            with distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                                          dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+            with execute.local_cluster(w) as cluster:
                 say(f"campaign: {n} runs on {w} worker(s)")
                 t0 = time.perf_counter()
                 execute.run(camp, tmp / f"w{w}", scheduler=cluster.scheduler_address, progress=False)

@@ -27,7 +27,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from . import execute, figures
+    from . import execute, figures, summary as summary_mod
     if args.workers is not None and args.workers < 0:
         raise spec.CampaignError(f"--workers must be >= 0 (got {args.workers})")
     ids = None if args.controllers is None else [c.strip() for c in args.controllers.split(",")]
@@ -35,9 +35,9 @@ def run(args) -> int:
     if args.workers != 0 or args.scheduler:
         execute.require("distributed")
     rows = execute.run(camp, args.out, args.workers, args.scheduler, progress=not args.quiet)
-    summary = figures.summarize(camp, rows)
+    summary = summary_mod.summarize(camp, rows)
     execute._atomic_text(json.dumps(summary, indent=1, default=float) + "\n", args.out / "summary.json")
-    text = figures.summary_markdown(camp, summary)
+    text = summary_mod.markdown(camp, summary)
     execute._atomic_text(text, args.out / "summary.md")
     print(text, end="")
     if not args.no_figures:

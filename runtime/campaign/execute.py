@@ -150,16 +150,25 @@ def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | 
     return rows
 
 
-def _run_dask(camp: Campaign, todo, out: Path, workers, scheduler, bar) -> None:
-    require("dask")
-    distributed = require("distributed")
+def local_cluster(workers: int):
+    """A LocalCluster of ``workers`` single-threaded worker processes for campaigns.
+
+    Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536 (against memory creep in long-lived
+    workers); with a full-rate log of some MB per run that returns and refaults every buffer, about
+    a quarter of the run time in page faults here, so our workers keep glibc's adaptive default."""
+    dask, distributed = require("dask"), require("distributed")
     import logging
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        return distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+
+
+def _run_dask(camp: Campaign, todo, out: Path, workers, scheduler, bar) -> None:
+    distributed = require("distributed")
     if scheduler is not None:
         client, cluster = distributed.Client(scheduler), None
     else:
-        n = workers or os.cpu_count() or 1
-        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = local_cluster(workers or os.cpu_count() or 1)
         client = distributed.Client(cluster)
     try:
         shared = client.scatter(camp, broadcast=True)

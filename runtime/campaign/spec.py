@@ -4,7 +4,8 @@ A campaign file is TOML::
 
     name = "montecarlo"
     scenario = "default"            # or a scenario TOML (path relative to this file)
-    robot = "arm2pm"                # a generated model; default: the scenario's model
+    robot = "arm2pm"                # a generated model; a URDF robot (ur5, panda) starts from its
+                                    # scenario, runtime/scenarios/<robot>.toml; default: the scenario's model
     controllers = ["proposed", "ftdo"]
     seed = 1
     samples = 1000                  # random draws per grid point (--samples overrides)
@@ -20,7 +21,8 @@ A campaign file is TOML::
     "ratio.m1" = {uniform = [0.7, 1.3]}
 
 Dimension keys: ``c``, ``cv``; ``ratio.<p>`` (plant p = ratio x nominal p; ``ratio.m`` all joints,
-``ratio.m2`` joint 2); ``dist.amp`` and ``dist.freq`` (factors on the disturbance's amplitudes and
+``ratio.m2`` joint 2; for a URDF robot ``ratio.<link>``: that body's plant scale = ratio x its
+nominal scale, see runtime/robots.py); ``dist.amp`` and ``dist.freq`` (factors on the disturbance's amplitudes and
 frequencies), ``dist.chirp`` (frequency growth per second, see the scenario's [disturbance]);
 ``scale.<group>``; ``gains.<g>`` (in [gains] and in every controller table that has g);
 ``limits.tau_max``; any other dotted scenario path (``plant.Fc``, ``controllers.ndo.L``,
@@ -44,13 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import scenario as scenario_mod
+from .. import robots, scenario as scenario_mod
 from ..simulate import ALL_IDS
 
 BUILTIN = ("scaling", "montecarlo", "pareto", "observers")
 _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samples", "chunk", "figures",
         "set", "initial", "scale", "grid", "sample"}
 _DISTS = {"uniform": 2, "loguniform": 2, "normal": 2, "choice": None}
+FIGURES = ("scaling", "ecdf", "pareto", "observers")     # runtime/campaign/figures.py
 _INITIAL = {"direction", "velocity_direction", "c", "cv", "case"}
 
 
@@ -192,7 +195,13 @@ def _set_list_or_scalar(table: dict, leaf: str, value, where: str, factor: bool 
 def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
     """Apply one dimension ``key = value`` to ``scen`` in place (semantics: module docstring)."""
     head, _, rest = key.partition(".")
-    if head == "ratio" and rest:
+    if head == "ratio" and rest and robots.is_urdf(scen.get("model")):
+        if rest not in robots.bodies(scen["model"]):
+            raise CampaignError(f"{key}: {scen['model']} has no body {rest} "
+                                f"(bodies: {', '.join(robots.bodies(scen['model']))})")
+        nominal = scen["nominal"].get("scale", {}).get(rest, 1.0)
+        scen["plant"].setdefault("scale", {})[rest] = nominal * value
+    elif head == "ratio" and rest:
         nom, plant = scen["nominal"], scen["plant"]
         m = re.fullmatch(r"(.*?)(\d+)", rest)
         base = rest if rest in nom else (m.group(1) if m else rest)
@@ -304,14 +313,17 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     scen_ref = raw.get("scenario", "default")
     if not isinstance(scen_ref, str):
         raise CampaignError(f"scenario must be 'default' or a file path (got {scen_ref!r})")
+    robot = raw.get("robot")
+    if robot is not None and not isinstance(robot, str):
+        raise CampaignError(f"robot must be a model name (got {robot!r})")
+    urdf = robot is not None and robots.is_urdf(robot)
     try:
-        base = scenario_mod.load(None if scen_ref == "default" else path.parent / scen_ref)
-    except scenario_mod.ScenarioError as e:
-        raise CampaignError(f"scenario: {e}") from None
-    if "robot" in raw:
-        if not isinstance(raw["robot"], str):
-            raise CampaignError(f"robot must be a model name (got {raw['robot']!r})")
-        base["model"] = raw["robot"]
+        base = scenario_mod.load(None if scen_ref == "default" else path.parent / scen_ref,
+                                 robot=robot if urdf else None)
+    except (scenario_mod.ScenarioError, ValueError) as e:
+        raise CampaignError(f"robot {robot}: {e}" if urdf else f"scenario: {e}") from None
+    if robot is not None and not urdf:
+        base["model"] = robot
     if controllers is not None:
         raw = {**raw, "controllers": list(controllers)}
     controllers = raw.get("controllers", ["proposed"])
@@ -356,7 +368,12 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
         _apply_checked(base, key.strip(), scenario_mod._parse_value(value.strip()), scales, f"--set {key.strip()}")
     figures = raw.get("figures", [])
     if not isinstance(figures, list) or not all(isinstance(f, str) for f in figures):
-        raise CampaignError("figures must be a list of figure kinds")
+        raise CampaignError(f"figures must be a list of figure kinds ({', '.join(FIGURES)})")
+    for f in figures:
+        if f not in FIGURES:
+            raise CampaignError(f"figures: unknown kind {f!r} (known: {', '.join(FIGURES)})")
+        if f != "ecdf" and not grid:
+            raise CampaignError(f"figures: {f!r} plots along a [grid] dimension and this campaign has none")
     camp = Campaign(str(raw.get("name", path.stem)), str(raw.get("description", "")), base, tuple(controllers),
                     seed, n_samples, chunk, grid, sample, initial, scales, tuple(figures))
     if samples is not None:
