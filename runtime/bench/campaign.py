@@ -2,13 +2,15 @@
 
 The same N runs (controller ``proposed``, default scenario, random initial states) three ways:
 in-process (``campaign.execute.run_one`` in a plain loop: the C loop and the metrics, nothing
-else), a campaign on a LocalCluster with one worker and with two (started beforehand; the time
-from submission to runs.parquet). ``overhead`` = t(1 worker) / t(in-process) - 1: scheduling,
+else), a campaign on a LocalCluster with one worker and with two (started and warmed by one run
+per worker beforehand, as the in-process loop is; the time from submission to runs.parquet),
+alternated three times, the best time of each kept. ``overhead`` = t(1 worker) / t(in-process) - 1: scheduling,
 transfer, chunk files and the Parquet write. Then the built-in Monte-Carlo campaign with 1000
 samples of one controller, cluster start included.
 """
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from pathlib import Path
@@ -16,6 +18,7 @@ from pathlib import Path
 from .harness import Modes, not_measured, say
 
 CONTROLLER = "proposed"
+REPEATS = 3
 
 
 def _campaign_file(folder: Path, n: int, horizon: float) -> Path:
@@ -24,6 +27,12 @@ def _campaign_file(folder: Path, n: int, horizon: float) -> Path:
                  f'[set]\nhorizon = {horizon}\n[initial]\ndirection = "random"\n'
                  '[sample]\nc = {uniform = [0.1, 1.0]}\n')
     return f
+
+
+def _warm(camp) -> None:
+    """One run on a worker: its imports and the compiled loop loaded before the clock starts."""
+    from ..campaign import execute
+    execute.run_one(camp, CONTROLLER, 0)
 
 
 def bench_campaign(modes: Modes) -> dict:
@@ -35,24 +44,28 @@ def bench_campaign(modes: Modes) -> dict:
     except ImportError as e:
         return not_measured(f"needs the campaign extra ({e.name} missing: pip install 'ftsmc[campaign]')")
     from ..campaign import execute, spec
-    n, horizon = (16, 2.0) if modes.quick else (64, 10.0)
+    n, horizon = (16, 2.0) if modes.quick else (128, 10.0)
     out = {"runs": n, "horizon_s": horizon}
     with tempfile.TemporaryDirectory(prefix="ftsmc-bench-campaign-") as tmp:
         tmp = Path(tmp)
         camp = spec.load(_campaign_file(tmp, n, horizon))
         execute.run_one(camp, CONTROLLER, 0)                 # compile / load outside the timings
-        say(f"campaign: {n} runs of {horizon:g} s in process")
-        t0 = time.perf_counter()
-        for i in range(n):
-            execute.run_one(camp, CONTROLLER, i)
-        t_in = time.perf_counter() - t0
-        walls = {}
-        for w in (1, 2):
-            with execute.local_cluster(w) as cluster:
-                say(f"campaign: {n} runs on {w} worker(s)")
-                t0 = time.perf_counter()
-                execute.run(camp, tmp / f"w{w}", scheduler=cluster.scheduler_address, progress=False)
-                walls[w] = time.perf_counter() - t0
+        best = {"in": math.inf, 1: math.inf, 2: math.inf}
+        for rep in range(REPEATS):                           # alternated, best of each: a busy spell
+            say(f"campaign: {n} runs of {horizon:g} s in process ({rep + 1}/{REPEATS})")   # hits all modes alike
+            t0 = time.perf_counter()
+            for i in range(n):
+                execute.run_one(camp, CONTROLLER, i)
+            best["in"] = min(best["in"], time.perf_counter() - t0)
+            for w in (1, 2):
+                with execute.local_cluster(w) as cluster:
+                    with distributed.Client(cluster) as client:    # as the in-process loop: imports and
+                        client.run(_warm, camp)                    # the compiled loop loaded beforehand
+                    say(f"campaign: {n} runs on {w} worker(s) ({rep + 1}/{REPEATS})")
+                    t0 = time.perf_counter()
+                    execute.run(camp, tmp / f"w{w}-{rep}", scheduler=cluster.scheduler_address, progress=False)
+                    best[w] = min(best[w], time.perf_counter() - t0)
+        t_in, walls = best["in"], best
         out["runs_per_s"] = {"in_process": n / t_in, "w1": n / walls[1], "w2": n / walls[2]}
         out["overhead"] = walls[1] / t_in - 1.0
         out["speedup_w2"] = walls[1] / walls[2]
@@ -77,7 +90,8 @@ def markdown(fig: dict) -> list[str]:
     r = fig["runs_per_s"]
     L += [f"{fig['runs']} runs of the `{CONTROLLER}` controller ({fig['horizon_s']:g} s horizon, h = 2e-4, "
           "metrics from the full-rate log, random initial states), chunks of 8 runs per task; the clusters are "
-          "started before the clock starts.", "",
+          "started, and each worker has done one run (imports, compiled loop loaded), before the clock starts; "
+          f"the three ways alternate {REPEATS} times and each keeps its best time.", "",
           "| how | runs/s | vs in-process |", "|---|---:|---:|",
           f"| in-process loop (`campaign.execute.run_one`) | {r['in_process']:.2f} | 1 |",
           f"| campaign, 1 Dask worker | {r['w1']:.2f} | {r['w1'] / r['in_process']:.3f} |",
