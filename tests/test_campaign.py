@@ -338,4 +338,4 @@ def test_a_gain_the_controller_lacks_leaves_its_rows_unchanged(tmp_path):
     d = summary.at_default(camp, s["controllers"]["proposed"]["sweep"])
     assert d["scale.observer"] == 1.0 and d["gains.beta_a"] == camp.base["gains"]["beta_a"] == 0.7
     text = summary.markdown(camp, s)
-    assert "| proposed | gains.beta_a = 0.5 |" in text and "| ftdo | (none act) |" in text
+    assert "| proposed | gains.beta_a = 0.5 |" in text and "| ftdo | no effect of gains.beta_a |" in text

@@ -225,7 +225,8 @@ def markdown(camp: Campaign, s: dict) -> str:
             for rest, pts in sweep_lines(camp, p["sweep"]):
                 cells = [f"{_f(q['observer_rms'])} / {_f(q['chattering_hp'])}" if obs else
                          f"{_f(q['settling_worst'])} s / {_f(q['peak_tau'])} N m" for q in pts]
-                label = ", ".join(f"{k} = {v:g}" for k, v in rest.items()) or "(none act)"
+                label = (", ".join(f"{k} = {v:g}" for k, v in rest.items())
+                         or "no effect of " + ", ".join(k for k, _ in camp.grid[1:]))
                 table.append(f"| {c} | " + (f"{label} | " if others else "") + " | ".join(cells) + " |")
         lines += table
     if s["verdicts"]:
