@@ -36,7 +36,7 @@ ARM_LDFLAGS = $(ARM_ARCH) -T board/$(BOARD).ld -nostartfiles --specs=nano.specs 
 
 SRC = $(wildcard src/*.c)
 HDR = include/ftsmc.h board/board.h $(wildcard src/*.h)
-ARM_OBJ = $(patsubst src/%.c,$(BUILD)/arm/%.o,$(SRC)) $(BUILD)/arm/board_$(BOARD).o $(BUILD)/arm/main.o
+ARM_OBJ = $(patsubst src/%.c,$(BUILD)/arm/%.o,$(SRC)) $(BUILD)/arm/board_mps2.o $(BUILD)/arm/main.o
 
 .PHONY: all host arm run-host run-qemu size clean
 all: host arm
@@ -52,7 +52,7 @@ $(BUILD)/arm/ftsmc_example.elf: $(ARM_OBJ) board/$(BOARD).ld
 $(BUILD)/arm/%.o: src/%.c $(HDR)
 	@mkdir -p $(@D)
 	$(ARM_CC) $(ARM_CFLAGS) -c -o $@ $<
-$(BUILD)/arm/board_$(BOARD).o: board/board_$(BOARD).c board/board.h
+$(BUILD)/arm/board_mps2.o: board/board_mps2.c board/board.h
 	@mkdir -p $(@D)
 	$(ARM_CC) $(ARM_CFLAGS) -c -o $@ $<
 $(BUILD)/arm/main.o: $(MAIN) $(HDR)

@@ -1,5 +1,5 @@
 /* board.h: the two things an example needs from its platform (from runtime/templates/board.h).
- * board_host.c implements them with stdio; board_mps2_an386.c with Arm semihosting, so the
+ * board_host.c implements them with stdio; board_mps2.c with Arm semihosting, so the
  * firmware links no stdio (newlib's printf would pull in malloc). */
 #ifndef BOARD_H
 #define BOARD_H

@@ -1,5 +1,7 @@
-/* board_mps2_an386.c: startup and console for the Arm MPS2 AN386 board (Cortex-M4F), as QEMU
- * emulates it (qemu-system-arm -M mps2-an386). From runtime/templates/board_mps2_an386.c.
+/* board_mps2.c: startup and console for the Arm MPS2 boards QEMU emulates, AN386 (Cortex-M4F,
+ * qemu-system-arm -M mps2-an386) and AN500 (Cortex-M7 with the double-precision FPU fpv5-d16,
+ * -M mps2-an500): the same code for both, the board is chosen by its linker script
+ * (mps2_an386.ld / mps2_an500.ld, Makefile CORE=m4f|m7). From runtime/templates/board_mps2.c.
  *
  * Vector table, reset handler (copy .data, zero .bss, enable the FPU, call main) and board.h
  * over Arm semihosting (BKPT 0xAB): QEMU needs -semihosting-config enable=on,target=native.
@@ -54,7 +56,7 @@ void Reset_Handler(void)
     for (dst = _sbss; dst < _ebss; ++dst) {
         *dst = 0;
     }
-    SCB_CPACR |= 0xFu << 20;    /* full access to CP10/CP11: the FPU */
+    SCB_CPACR |= 0xFu << 20;    /* full access to CP10/CP11: the FPU (single, or single and double) */
     __asm__ volatile("dsb\n\tisb" ::: "memory");
     board_exit(main());
 }
