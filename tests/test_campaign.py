@@ -108,6 +108,10 @@ def test_rows_identical_serial_one_and_two_workers(small, tmp_path):
     pd.testing.assert_frame_equal(serial, one, check_exact=True)
     pd.testing.assert_frame_equal(serial, two, check_exact=True)
     pd.testing.assert_frame_equal(serial, pd.read_parquet(tmp_path / "w2" / "runs.parquet"), check_exact=True)
+    with execute.local_cluster(2) as cluster:                     # --scheduler: a cluster we did not start
+        ext = execute.run(camp, tmp_path / "ext", scheduler=cluster.scheduler_address, progress=False)
+        assert len(cluster.workers) == 2                          # used unchanged, still running
+    pd.testing.assert_frame_equal(serial, ext, check_exact=True)
 
 
 def test_resume_after_interruption_runs_only_the_rest(small, tmp_path, monkeypatch):
