@@ -220,6 +220,7 @@ def _cli(*args):
     ('[sample]\nc = {uniform = [0, 1]}', ["--samples", "x"], "invalid int value"),
     ('[set]\nhorizon = -1.0', [], "horizon must be > 0"),
     ('figures = ["ecfd"]', [], "figures: unknown kind 'ecfd'"),
+    ('robot = "ur6"', [], "robot must be a generated model, one of arm2pm"),
     ('figures = ["pareto"]', [], "has none"),
 ])
 def test_cli_errors_one_line_exit_2(tmp_path, body, args, needle):

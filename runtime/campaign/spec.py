@@ -314,8 +314,11 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     if not isinstance(scen_ref, str):
         raise CampaignError(f"scenario must be 'default' or a file path (got {scen_ref!r})")
     robot = raw.get("robot")
-    if robot is not None and not isinstance(robot, str):
-        raise CampaignError(f"robot must be a model name (got {robot!r})")
+    if robot is not None:
+        from ..build import manifest
+        models = sorted(manifest().get("models", {}))
+        if not isinstance(robot, str) or robot not in models:
+            raise CampaignError(f"robot must be a generated model, one of {', '.join(models)} (got {robot!r})")
     urdf = robot is not None and robots.is_urdf(robot)
     try:
         base = scenario_mod.load(None if scen_ref == "default" else path.parent / scen_ref,
