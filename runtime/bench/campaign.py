@@ -30,9 +30,9 @@ def _campaign_file(folder: Path, n: int, horizon: float) -> Path:
 
 
 def _warm(camp) -> None:
-    """One run on a worker: its imports and the compiled loop loaded before the clock starts."""
+    """One chunk of one run on a worker: its imports and the compiled loop loaded before the clock starts."""
     from ..campaign import execute
-    execute.run_one(camp, CONTROLLER, 0)
+    execute.run_chunk(camp, CONTROLLER, 0, 1)
 
 
 def bench_campaign(modes: Modes) -> dict:
@@ -44,7 +44,7 @@ def bench_campaign(modes: Modes) -> dict:
     except ImportError as e:
         return not_measured(f"needs the campaign extra ({e.name} missing: pip install 'ftsmc[campaign]')")
     from ..campaign import execute, spec
-    n, horizon = (16, 2.0) if modes.quick else (128, 10.0)
+    n, horizon = (16, 2.0) if modes.quick else (192, 10.0)
     out = {"runs": n, "horizon_s": horizon}
     with tempfile.TemporaryDirectory(prefix="ftsmc-bench-campaign-") as tmp:
         tmp = Path(tmp)

@@ -58,10 +58,10 @@ def run_one(camp: Campaign, controller: str, i: int) -> dict:
     return row
 
 
-def run_chunk(camp: Campaign, controller: str, start: int, stop: int):
-    """Rows of samples start..stop-1 of one controller, as a pandas DataFrame."""
-    pd = require("pandas")
-    return pd.DataFrame([run_one(camp, controller, i) for i in range(start, stop)])
+def run_chunk(camp: Campaign, controller: str, start: int, stop: int) -> list[dict]:
+    """Rows of samples start..stop-1 of one controller, as plain dicts (a worker needs no pandas:
+    its import would cost a short campaign more than the scheduling)."""
+    return [run_one(camp, controller, i) for i in range(start, stop)]
 
 
 def chunks(camp: Campaign) -> list[tuple[str, int, int]]:
@@ -134,7 +134,7 @@ def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | 
             _prebuild(camp)
             if workers == 0 and scheduler is None:
                 for task in todo:
-                    _atomic_parquet(run_chunk(camp, *task), _chunk_path(out, task))
+                    _atomic_parquet(pd.DataFrame(run_chunk(camp, *task)), _chunk_path(out, task))
                     bar.update(task[2] - task[1])
             else:
                 _run_dask(camp, todo, out, workers, scheduler, bar)
@@ -164,7 +164,7 @@ def local_cluster(workers: int):
 
 
 def _run_dask(camp: Campaign, todo, out: Path, workers, scheduler, bar) -> None:
-    distributed = require("distributed")
+    distributed, pd = require("distributed"), require("pandas")
     if scheduler is not None:
         client, cluster = distributed.Client(scheduler), None
     else:
@@ -175,7 +175,7 @@ def _run_dask(camp: Campaign, todo, out: Path, workers, scheduler, bar) -> None:
         futures = {client.submit(run_chunk, shared, *t, pure=False): t for t in todo}
         for fut in distributed.as_completed(futures):
             task = futures[fut]
-            _atomic_parquet(fut.result(), _chunk_path(out, task))
+            _atomic_parquet(pd.DataFrame(fut.result()), _chunk_path(out, task))
             bar.update(task[2] - task[1])
     finally:
         client.close()
