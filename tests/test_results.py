@@ -1,7 +1,7 @@
 """The committed campaign results (results/campaigns/<name>/, quoted in RESULTS.md) are what the
 code makes of them: summary.json and summary.md recomputed from the committed rows, RESULTS.md
-quoting every table and verdict of summary.md verbatim, and sample rows re-simulated bit for bit
-(a change to the loop, the metrics or the campaign's seeds makes them stale)."""
+quoting every table and verdict of summary.md verbatim, and sample rows re-simulated (to 1e-9: a
+change to the loop, the metrics or the campaign's seeds makes them stale)."""
 import json
 from pathlib import Path
 
@@ -49,7 +49,7 @@ def test_summary_and_verdicts_recomputed_from_the_rows(committed):
     assert not missing, f"RESULTS.md does not quote {name}'s summary.md: {missing[0]}"
 
 
-def test_sample_rows_resimulated_bit_for_bit(committed):
+def test_sample_rows_resimulated(committed):
     _, _, camp, rows = committed
     rng = np.random.default_rng(0)
     for c in (camp.controllers[0], camp.controllers[-1]):
@@ -57,4 +57,7 @@ def test_sample_rows_resimulated_bit_for_bit(committed):
             old = rows[(rows.controller == c) & (rows.run == i)].iloc[0]
             new = pd.Series(execute.run_one(camp, c, int(i)))
             for k, v in new.items():
-                assert (old[k] == v) or (isinstance(v, float) and np.isnan(v) and np.isnan(old[k])), (c, i, k)
+                if isinstance(v, float):                # libm may differ in the last bits elsewhere
+                    assert np.isclose(old[k], v, rtol=1e-9, atol=1e-12, equal_nan=True), (c, i, k, old[k], v)
+                else:
+                    assert old[k] == v, (c, i, k)

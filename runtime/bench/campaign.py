@@ -4,7 +4,7 @@ The same N runs (controller ``proposed``, default scenario, random initial state
 in-process (``campaign.execute.run_one`` in a plain loop: the C loop and the metrics, nothing
 else), a campaign on a LocalCluster with one worker and with two (started and warmed by one run
 per worker beforehand, as the in-process loop is; the time from submission to runs.parquet),
-alternated three times, the best time of each kept. ``overhead`` = t(1 worker) / t(in-process) - 1: scheduling,
+alternated five times, the best time of each kept. ``overhead`` = t(1 worker) / t(in-process) - 1: scheduling,
 transfer, chunk files and the Parquet write. Then the built-in Monte-Carlo campaign with 1000
 samples of one controller, cluster start included.
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 from .harness import Modes, not_measured, say
 
 CONTROLLER = "proposed"
-REPEATS = 3
+REPEATS = 5
 
 
 def _campaign_file(folder: Path, n: int, horizon: float) -> Path:
@@ -44,15 +44,16 @@ def bench_campaign(modes: Modes) -> dict:
     except ImportError as e:
         return not_measured(f"needs the campaign extra ({e.name} missing: pip install 'ftsmc[campaign]')")
     from ..campaign import execute, spec
-    n, horizon = (16, 2.0) if modes.quick else (192, 10.0)
+    n, horizon = (16, 2.0) if modes.quick else (128, 10.0)
     out = {"runs": n, "horizon_s": horizon}
     with tempfile.TemporaryDirectory(prefix="ftsmc-bench-campaign-") as tmp:
         tmp = Path(tmp)
         camp = spec.load(_campaign_file(tmp, n, horizon))
         execute.run_one(camp, CONTROLLER, 0)                 # compile / load outside the timings
         best = {"in": math.inf, 1: math.inf, 2: math.inf}
-        for rep in range(REPEATS):                           # alternated, best of each: a busy spell
-            say(f"campaign: {n} runs of {horizon:g} s in process ({rep + 1}/{REPEATS})")   # hits all modes alike
+        reps = 2 if modes.quick else REPEATS
+        for rep in range(reps):                              # alternated, best of each: a busy spell
+            say(f"campaign: {n} runs of {horizon:g} s in process ({rep + 1}/{reps})")   # hits all modes alike
             t0 = time.perf_counter()
             for i in range(n):
                 execute.run_one(camp, CONTROLLER, i)
@@ -61,11 +62,12 @@ def bench_campaign(modes: Modes) -> dict:
                 with execute.local_cluster(w) as cluster:
                     with distributed.Client(cluster) as client:    # as the in-process loop: imports and
                         client.run(_warm, camp)                    # the compiled loop loaded beforehand
-                    say(f"campaign: {n} runs on {w} worker(s) ({rep + 1}/{REPEATS})")
+                    say(f"campaign: {n} runs on {w} worker(s) ({rep + 1}/{reps})")
                     t0 = time.perf_counter()
                     execute.run(camp, tmp / f"w{w}-{rep}", scheduler=cluster.scheduler_address, progress=False)
                     best[w] = min(best[w], time.perf_counter() - t0)
         t_in, walls = best["in"], best
+        out["repeats"] = reps
         out["runs_per_s"] = {"in_process": n / t_in, "w1": n / walls[1], "w2": n / walls[2]}
         out["overhead"] = walls[1] / t_in - 1.0
         out["speedup_w2"] = walls[1] / walls[2]
@@ -91,7 +93,7 @@ def markdown(fig: dict) -> list[str]:
     L += [f"{fig['runs']} runs of the `{CONTROLLER}` controller ({fig['horizon_s']:g} s horizon, h = 2e-4, "
           "metrics from the full-rate log, random initial states), chunks of 8 runs per task; the clusters are "
           "started, and each worker has done one run (imports, compiled loop loaded), before the clock starts; "
-          f"the three ways alternate {REPEATS} times and each keeps its best time.", "",
+          f"the three ways alternate {fig['repeats']} times and each keeps its best time.", "",
           "| how | runs/s | vs in-process |", "|---|---:|---:|",
           f"| in-process loop (`campaign.execute.run_one`) | {r['in_process']:.2f} | 1 |",
           f"| campaign, 1 Dask worker | {r['w1']:.2f} | {r['w1'] / r['in_process']:.3f} |",
