@@ -344,3 +344,18 @@ def test_a_gain_the_controller_lacks_leaves_its_rows_unchanged(tmp_path):
     assert d["scale.observer"] == 1.0 and d["gains.beta_a"] == camp.base["gains"]["beta_a"] == 0.7
     text = summary.markdown(camp, s)
     assert "| proposed | gains.beta_a = 0.5 |" in text and "| ftdo | no effect of gains.beta_a |" in text
+
+
+def test_figures_when_no_run_settles(tmp_path):
+    """Every settling time NaN (horizon far too short): the sweep figures are still drawn, on
+    linear axes where there is nothing positive to put on a log axis."""
+    from ftsmc.runtime.campaign import figures
+    f = tmp_path / "p.toml"
+    f.write_text('name = "p"\ncontrollers = ["proposed"]\nfigures = ["pareto", "scaling", "ecdf"]\n'
+                 '[set]\nhorizon = 0.05\n[grid]\nc = [0.5, 1.0]\n')
+    camp = spec.load(f)
+    rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
+    assert rows["settling_time.1"].isna().all()
+    paths = figures.draw(camp, rows, tmp_path / "out")
+    assert [p.name for p in paths] == ["p_pareto.png", "p_scaling.png", "p_ecdf.png"]
+    assert all(p.stat().st_size > 1000 for p in paths)

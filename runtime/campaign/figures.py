@@ -23,7 +23,7 @@ import numpy as np
 
 from .execute import worst
 from .spec import Campaign
-from .summary import _front, _per_point, _sweep_key, sweep_lines
+from .summary import front, per_point, sweep_key, sweep_lines
 
 _STYLES = ("-", "--", ":", "-.")
 
@@ -48,9 +48,9 @@ def _ecdf(camp: Campaign, rows, ax) -> None:
 
 def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
     from ..plots import controller_color
-    key = _sweep_key(camp)
+    key = sweep_key(camp)
     for i, c in enumerate(camp.controllers):
-        sw = _per_point(camp, rows, c)
+        sw = per_point(camp, rows, c)
         col = controller_color(c, i)
         for n, (rest, pts) in enumerate(sweep_lines(camp, sw)):
             label = c + "".join(f", {k.rsplit('.', 1)[-1]} = {v:g}" for k, v in rest.items())
@@ -66,20 +66,33 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
         if kind == "pareto":
             ax[0, 0].plot([p["peak_tau"] for p in sw], [np.nan if p["settling_worst"] is None else p["settling_worst"]
                                                         for p in sw], "o", color=col, ms=3, alpha=0.5)
-            front = _front(sw)
-            if front:
-                ax[0, 0].plot(*zip(*front), "s-", color=col, ms=5, mfc="none", label=c)
+            pareto = front(sw)
+            if pareto:
+                ax[0, 0].plot(*zip(*pareto), "s-", color=col, ms=5, mfc="none", label=c)
     if kind == "scaling":
-        ax[0, 0].set(xscale="log", yscale="log", xlabel="initial error scale c (rad)",
-                     ylabel="worst settling time (s)", title="settling time (max over joints and directions)")
-        ax[0, 1].set(xscale="log", yscale="log", xlabel="initial error scale c (rad)",
-                     ylabel="peak |tau| (N m)", title="peak torque (max over joints and directions)")
+        ax[0, 0].set(xlabel="initial error scale c (rad)", ylabel="worst settling time (s)",
+                     title="settling time (max over joints and directions)")
+        ax[0, 1].set(xlabel="initial error scale c (rad)", ylabel="peak |tau| (N m)",
+                     title="peak torque (max over joints and directions)")
     elif kind == "pareto":
-        ax[0, 0].set(xscale="log", yscale="log", xlabel="peak |tau|, max over joints and draws (N m)",
-                     ylabel="worst settling time (s)", title=f"{camp.name}: {key} swept; lines: Pareto fronts")
+        ax[0, 0].set(xlabel="peak |tau|, max over joints and draws (N m)", ylabel="worst settling time (s)",
+                     title=f"{camp.name}: {key} swept; lines: Pareto fronts")
     else:
-        ax[0, 0].set(xscale="log", yscale="log", xlabel="chattering_hp, median (N m)",
-                     ylabel="observer RMS error, median (rad/s²)", title=f"{camp.name}: sweep of {key}")
+        ax[0, 0].set(xlabel="chattering_hp, median (N m)", ylabel="observer RMS error, median (rad/s²)",
+                     title=f"{camp.name}: sweep of {key}")
+    for a in ax.ravel():
+        _log_where_positive(a)
+
+
+def _log_where_positive(ax) -> None:
+    """Log axes where the plotted data has positive values; otherwise linear and a note (e.g. no
+    run settled at any grid point: every settling time is NaN)."""
+    for axis, get in (("x", "get_xdata"), ("y", "get_ydata")):
+        v = np.concatenate([np.asarray(getattr(ln, get)(), float) for ln in ax.get_lines()] or [np.zeros(0)])
+        if (np.isfinite(v) & (v > 0)).any():
+            ax.set(**{f"{axis}scale": "log"})
+        elif axis == "y":
+            ax.text(0.5, 0.5, "nothing to plot (no run settled?)", transform=ax.transAxes, ha="center")
 
 
 def draw(camp: Campaign, rows, out: Path) -> list[Path]:
@@ -90,14 +103,15 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
         if kind == "ecdf":
             fig, ax = _fig(2)
             _ecdf(camp, rows, ax)
-        elif kind in ("scaling", "pareto", "observers") and _sweep_key(camp):
+        elif kind in ("scaling", "pareto", "observers") and sweep_key(camp):
             fig, ax = _fig(2 if kind == "scaling" else 1, w=7.0 if kind == "observers" else 6.0)
             _sweeps(camp, rows, kind, ax)
         else:
             continue
         for a in ax.ravel():
             a.grid(alpha=0.3, which="both")
-            a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))    # beside, not over, the data
+            if a.get_legend_handles_labels()[0]:
+                a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))    # beside, not over, the data
         path = out / f"{camp.name}_{kind}.png"
         tmp = path.with_name(f".{path.name}.tmp")
         fig.savefig(tmp, dpi=120, format="png")

@@ -24,7 +24,7 @@ def _stats(v: np.ndarray) -> dict:
     return {"median": float(np.median(f)), "p90": float(np.quantile(f, 0.9)), "max": float(f.max())}
 
 
-def _sweep_key(camp: Campaign) -> str | None:
+def sweep_key(camp: Campaign) -> str | None:
     return camp.grid[0][0] if camp.grid else None
 
 
@@ -59,7 +59,7 @@ def default_value(camp: Campaign, key: str):
     return None
 
 
-def _per_point(camp: Campaign, rows, c: str) -> list[dict]:
+def per_point(camp: Campaign, rows, c: str) -> list[dict]:
     """Per grid point (grid order, first dimension slowest) of the dimensions acting on c: worst
     settling / peak torque over draws, medians of the rest. A dimension that does not act on c is
     None in its points (its runs at the other values are the same rows)."""
@@ -94,7 +94,7 @@ def at_default(camp: Campaign, sweep: list[dict]) -> dict | None:
 
 def sweep_lines(camp: Campaign, sweep: list[dict]) -> list[tuple[dict, list[dict]]]:
     """A sweep cut into lines along the first grid dimension: (values of the others, points)."""
-    key = _sweep_key(camp)
+    key = sweep_key(camp)
     out: dict[tuple, list[dict]] = {}
     for p in sweep:
         rest = tuple((k, p[k]) for k, _ in camp.grid[1:] if p[k] is not None)
@@ -124,8 +124,8 @@ def summarize(camp: Campaign, rows) -> dict:
             "reach_ratio_max": float(ratio[defined].max()) if defined.any() else None,
         }
         if camp.grid:
-            per[c]["sweep"] = _per_point(camp, rows, c)
-    out = {"name": camp.name, "runs": int(len(rows)), "controllers": per, "sweep": _sweep_key(camp)}
+            per[c]["sweep"] = per_point(camp, rows, c)
+    out = {"name": camp.name, "runs": int(len(rows)), "controllers": per, "sweep": sweep_key(camp)}
     out["verdicts"] = _verdicts(camp, per)
     return out
 
@@ -133,7 +133,7 @@ def summarize(camp: Campaign, rows) -> dict:
 def _verdicts(camp: Campaign, per: dict) -> list[tuple[str, str, str]]:
     claims = []
     names = list(per)
-    if "scaling" in camp.figures and _sweep_key(camp) == "c":
+    if "scaling" in camp.figures and sweep_key(camp) == "c":
         for c in names:
             sw = per[c]["sweep"]
             if sw[0]["settling_worst"] is None or sw[-1]["settling_worst"] is None:
@@ -161,7 +161,7 @@ def _verdicts(camp: Campaign, per: dict) -> list[tuple[str, str, str]]:
                                "settling time at 1e-2 rad", verdicts.smallest(v, "proposed"),
                                ", ".join(f"{c} {_f(v[c])}" for c in names)))
     if "pareto" in camp.figures and "proposed" in names:
-        fronts = {c: _front(per[c]["sweep"]) for c in names}
+        fronts = {c: front(per[c]["sweep"]) for c in names}
         dominated = [c for c in names if c != "proposed" and _dominates(fronts[c], fronts["proposed"])]
         claims.append(("no other law reaches a lower worst settling time at the same peak torque as proposed",
                        verdicts.yes_no(not dominated),
@@ -171,7 +171,7 @@ def _verdicts(camp: Campaign, per: dict) -> list[tuple[str, str, str]]:
         at1 = {c: math.nan if v is None else v for c, v in at1.items()}
         claims.append(("at the default gains the AFTDO has the smallest observer RMS error",
                        verdicts.smallest(at1, "proposed"), ", ".join(f"{c} {_f(at1[c])}" for c in names)))
-        fronts = {c: _front(per[c]["sweep"], "chattering_hp", "observer_rms") for c in names}
+        fronts = {c: front(per[c]["sweep"], "chattering_hp", "observer_rms") for c in names}
         dominated = [c for c in names if c != "proposed" and _dominates(fronts[c], fronts["proposed"])]
         claims.append(("no other observer is more accurate at less chattering than the AFTDO somewhere on its sweep",
                        verdicts.yes_no(not dominated),
@@ -183,7 +183,7 @@ def _f(v) -> str:
     return "n/a" if v is None or not math.isfinite(v) else f"{v:.4g}"
 
 
-def _front(sweep: list[dict], x: str = "peak_tau", y: str = "settling_worst") -> list[tuple[float, float]]:
+def front(sweep: list[dict], x: str = "peak_tau", y: str = "settling_worst") -> list[tuple[float, float]]:
     """(x, y) points (lower is better in both) not dominated by another point of the same sweep."""
     pts = [(p[x], p[y]) for p in sweep if p[y] is not None and p[x] is not None
            and math.isfinite(p[x]) and math.isfinite(p[y])]
