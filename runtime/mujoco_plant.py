@@ -175,7 +175,7 @@ def run(prob: Problem, progress=None) -> tuple[np.ndarray, dict]:
             qd, dqd, ddqd = _sines_eval(*prob.ref, nq, t)
             tau, xn, s, dhat, tau_cmd = (np.ravel(v) for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
             if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
-                raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s")
+                raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
             d.qfrc_applied[vadr] = tau
             if k % prob.log_every == 0:
                 mujoco.mj_forward(m, d)                                  # true q'' at (t, q, q', tau)
@@ -186,7 +186,7 @@ def run(prob: Problem, progress=None) -> tuple[np.ndarray, dict]:
             x = xn
             mujoco.mj_step(m, d)
             if not np.all(np.isfinite(d.qvel)):
-                raise SimulationError(f"{prob.controller}: MuJoCo state not finite at t = {t:.4f} s")
+                raise SimulationError(f"{prob.controller}: MuJoCo state not finite at t = {t:.4f} s", t)
     finally:
         mujoco.set_mjcb_passive(old)
     entries = plant.entries()

@@ -98,7 +98,8 @@ def _merge(base: dict, over: dict, where: str = "") -> dict:
     return out
 
 
-def _parse_value(text: str):
+def parse_value(text: str):
+    """A command-line value as TOML (``3``, ``[1.0, 2.0]``, ``true``), else the text itself."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -129,7 +130,7 @@ def load(path: str | Path | None = None, overrides: list[str] = (), robot: str |
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {key}: {part} is not a table")
-        node[leaf] = _parse_value(value.strip())
+        node[leaf] = parse_value(value.strip())
     validate(scen)
     return scen
 

@@ -7,6 +7,7 @@ runs in Python over the serialized CasADi Functions (slower, same numbers).
 from __future__ import annotations
 
 import ctypes
+import math
 from dataclasses import dataclass, replace
 from functools import cache
 from importlib import resources
@@ -24,7 +25,11 @@ ALL_IDS = CONTROLLER_IDS + VARIANT_IDS
 
 
 class SimulationError(RuntimeError):
-    """The closed loop produced a non-finite torque or state."""
+    """The closed loop produced a non-finite torque or state, at time ``t`` (s)."""
+
+    def __init__(self, message: str, t: float = math.nan):
+        super().__init__(message)
+        self.t = t
 
 
 @dataclass(frozen=True)
@@ -228,7 +233,8 @@ def run_c(prob: Problem) -> np.ndarray:
                                c(prob.p_fric), c(x0 if x0.size else np.zeros(1)), c(prob.q0), c(prob.dq0),
                                prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log)
     if rc:
-        raise SimulationError(f"{prob.controller}: torque or state not finite at t = {(rc - 1) * prob.h:.4f} s")
+        t = (rc - 1) * prob.h
+        raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
     return log
 
 
@@ -274,7 +280,7 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
         tau, xn, s, dhat, tau_cmd = (np.asarray(v, float).ravel()
                                      for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
-            raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s")
+            raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
         if k % prob.log_every == 0:
             td = _sines_eval(*prob.dist, nq, t)[0]
             D = forward(q, dq, tau + td, prob.p_plant, prob.p_fric) - forward(q, dq, tau, prob.p_nom, zero_f)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ftsmc.runtime import files
 from ftsmc.runtime.campaign import execute, spec, summary
 
 pd = pytest.importorskip("pandas", reason="campaigns need pandas (pip install 'ftsmc[campaign]')")
@@ -40,7 +41,7 @@ def test_rows_cover_the_campaign(committed):
 def test_summary_and_verdicts_recomputed_from_the_rows(committed):
     name, folder, camp, rows = committed
     s = summary.summarize(camp, rows)
-    assert json.loads(json.dumps(s, default=float)) == json.loads((folder / "summary.json").read_text())
+    assert json.loads(files.json_text(s)) == json.loads((folder / "summary.json").read_text())
     text = summary.markdown(camp, s)
     assert text == (folder / "summary.md").read_text()
     quoted = (ROOT / "RESULTS.md").read_text()

@@ -55,7 +55,7 @@ def numpy_loop(prob: simulate.Problem) -> np.ndarray:
         k3n = np.maximum(k3 - h * (rho0 + rho1 * np.abs(delta) ** c1 + rho2 * np.abs(delta) ** c2) * np.sign(delta), k3_min)
         ufn = uf + h * (k3 * sg - uf) / tau_f
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(z1n))):
-            raise simulate.SimulationError(f"numpy loop: not finite at t = {t:.4f} s")
+            raise simulate.SimulationError(f"numpy loop: not finite at t = {t:.4f} s", t)
         if k % prob.log_every == 0:
             td = simulate._sines_eval(*prob.dist, nq, t)[0]
             D = accel(plant, q, dq, tau + td) - accel(nominal, q, dq, tau, friction=False)

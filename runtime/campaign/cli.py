@@ -1,9 +1,9 @@
 """``ftsmc campaign FILE.toml|NAME --out DIR``: run a campaign, write runs.parquet, a summary and figures."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from .. import files
 from . import spec
 
 
@@ -36,9 +36,9 @@ def run(args) -> int:
         execute.require("distributed")
     rows = execute.run(camp, args.out, args.workers, args.scheduler, progress=not args.quiet)
     summary = summary_mod.summarize(camp, rows)
-    execute._atomic_text(json.dumps(summary, indent=1, default=float) + "\n", args.out / "summary.json")
+    files.write_atomic(args.out / "summary.json", files.json_text(summary))
     text = summary_mod.markdown(camp, summary)
-    execute._atomic_text(text, args.out / "summary.md")
+    files.write_atomic(args.out / "summary.md", text)
     print(text, end="")
     if not args.no_figures:
         paths = figures.draw(camp, rows, args.out)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics, scenario as scenario_mod
+from .. import files, metrics, scenario as scenario_mod
 from ..simulate import SimulationError, controller_gains, simulate
 from .spec import Campaign, CampaignError
 
@@ -51,7 +51,7 @@ def run_one(camp: Campaign, controller: str, i: int) -> dict:
     except SimulationError as e:
         m = {k: [None] * n for k in metrics.KEYS}
         row["diverged"] = True
-        row["diverged_at"] = float(str(e).rsplit("t = ", 1)[-1].split()[0]) if "t = " in str(e) else math.nan
+        row["diverged_at"] = e.t
     for k in metrics.KEYS:
         for j, v in enumerate(m[k]):
             row[f"{k}.{j + 1}"] = math.nan if v is None else float(v)
@@ -77,16 +77,8 @@ def _chunk_path(out: Path, task) -> Path:
     return out / "chunks" / f"{c}-{a:07d}-{b:07d}.parquet"
 
 
-def _atomic_parquet(df, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    df.to_parquet(tmp, index=False)
-    os.replace(tmp, path)
-
-
-def _atomic_text(text: str, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+def _write_parquet(df, path: Path) -> None:
+    files.write_atomic(path, df.to_parquet(index=False))
 
 
 def prepare(camp: Campaign, out: Path) -> None:
@@ -104,13 +96,13 @@ def prepare(camp: Campaign, out: Path) -> None:
     elif (out / "runs.parquet").exists():
         raise CampaignError(f"--out {out} has a runs.parquet this campaign did not write; choose another folder")
     else:
-        _atomic_text(json.dumps({"name": camp.name, "fingerprint": camp.fingerprint()}, indent=1) + "\n", stamp)
+        files.write_atomic(stamp, json.dumps({"name": camp.name, "fingerprint": camp.fingerprint()}, indent=1) + "\n")
 
 
 def _prebuild(camp: Campaign) -> None:
     """Compile each controller's loop once here, so local workers only load it from the cache."""
+    scen, _ = camp.scenario_for(0)
     for c in camp.controllers:
-        scen, _ = camp.scenario_for(0)
         simulate(dict(scen, horizon=scen["h"] * 2), c, 1)
 
 
@@ -134,7 +126,7 @@ def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | 
             _prebuild(camp)
             if workers == 0 and scheduler is None:
                 for task in todo:
-                    _atomic_parquet(pd.DataFrame(run_chunk(camp, *task)), _chunk_path(out, task))
+                    _write_parquet(pd.DataFrame(run_chunk(camp, *task)), _chunk_path(out, task))
                     bar.update(task[2] - task[1])
             else:
                 _run_dask(camp, todo, out, workers, scheduler, bar)
@@ -146,7 +138,7 @@ def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | 
     bar.close()
     frames = [pd.read_parquet(_chunk_path(out, t)) for t in sorted(chunks(camp), key=lambda t: camp.controllers.index(t[0]))]
     rows = pd.concat(frames, ignore_index=True)
-    _atomic_parquet(rows, out / "runs.parquet")
+    _write_parquet(rows, out / "runs.parquet")
     return rows
 
 
@@ -175,7 +167,7 @@ def _run_dask(camp: Campaign, todo, out: Path, workers, scheduler, bar) -> None:
         futures = {client.submit(run_chunk, shared, *t, pure=False): t for t in todo}
         for fut in distributed.as_completed(futures):
             task = futures[fut]
-            _atomic_parquet(pd.DataFrame(fut.result()), _chunk_path(out, task))
+            _write_parquet(pd.DataFrame(fut.result()), _chunk_path(out, task))
             bar.update(task[2] - task[1])
     finally:
         client.close()

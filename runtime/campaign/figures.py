@@ -16,11 +16,12 @@ Figure kinds (a campaign file's ``figures`` list):
 """
 from __future__ import annotations
 
-import os
+import io
 from pathlib import Path
 
 import numpy as np
 
+from .. import files
 from .execute import worst
 from .spec import Campaign
 from .summary import front, per_point, sweep_key, sweep_lines
@@ -113,8 +114,8 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
             if a.get_legend_handles_labels()[0]:
                 a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))    # beside, not over, the data
         path = out / f"{camp.name}_{kind}.png"
-        tmp = path.with_name(f".{path.name}.tmp")
-        fig.savefig(tmp, dpi=120, format="png")
-        os.replace(tmp, path)
+        png = io.BytesIO()
+        fig.savefig(png, dpi=120, format="png")
+        files.write_atomic(path, png.getvalue())
         paths.append(path)
     return paths

@@ -40,7 +40,7 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
@@ -368,7 +368,7 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise CampaignError(f"--set {item!r} must look like key=value")
-        _apply_checked(base, key.strip(), scenario_mod._parse_value(value.strip()), scales, f"--set {key.strip()}")
+        _apply_checked(base, key.strip(), scenario_mod.parse_value(value.strip()), scales, f"--set {key.strip()}")
     figures = raw.get("figures", [])
     if not isinstance(figures, list) or not all(isinstance(f, str) for f in figures):
         raise CampaignError(f"figures must be a list of figure kinds ({', '.join(FIGURES)})")
@@ -384,16 +384,11 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
             raise CampaignError(f"--samples must be an integer >= 1 (got {samples!r})")
         if not camp.random:
             raise CampaignError(f"--samples: campaign {camp.name!r} samples nothing (its runs are the grid)")
-        camp = _replace(camp, samples=samples)
+        camp = replace(camp, samples=samples)
     source = {"raw": raw, "samples": camp.samples, "overrides": list(overrides), "base": camp.base}
-    camp = _replace(camp, source=source)
+    camp = replace(camp, source=source)
     _check_sample(camp, 0)
     return camp
-
-
-def _replace(camp: Campaign, **kw) -> Campaign:
-    from dataclasses import replace
-    return replace(camp, **kw)
 
 
 def _apply_checked(scen: dict, key: str, value, scales, where: str) -> None:
