@@ -117,7 +117,7 @@ class Staged:
     def __init__(self, folder, marker: str, force: bool = False, meta: dict | None = None,
                  option: str = "--out"):
         self.folder = out_dir(folder, option)
-        self.marker, self.meta = marker, dict(meta or {})
+        self.marker, self.meta, self.force, self.option = marker, dict(meta or {}), force, option
         self.owned = owned_files(self.folder, marker, force, option)
         self._made = Outputs()
         self.root: Path | None = None
@@ -141,12 +141,20 @@ class Staged:
             self.root = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}.", suffix=".staging", dir=parent))
         except OSError as e:
             self._made.__exit__(OSError, None, None)
-            raise OutputError(f"--out {self.folder}: cannot write there ({e.strerror or type(e).__name__})") from None
+            raise OutputError(f"{self.option} {self.folder}: cannot write there "
+                              f"({e.strerror or type(e).__name__})") from None
         return self
 
     def _commit(self) -> None:
         produced = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if p.is_file())
+        foreign = [rel for rel in produced if rel not in self.owned and (self.folder / rel).exists()]
+        if foreign and not self.force:
+            raise OutputError(f"{self.option} {self.folder}: {foreign[0]} exists and was not written by this "
+                              "command; remove it or pass --force")
         self._made.mkdir(self.folder)
+        # the marker first lists old and new outputs, so a kill during the renames leaves none unowned
+        write_atomic(self.folder / self.marker, json.dumps(
+            {**self.meta, "files": sorted(self.owned | set(produced))}, indent=1, sort_keys=True) + "\n")
         for rel in produced:
             target = self.folder / rel
             self._made.mkdir(target.parent)

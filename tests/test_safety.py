@@ -102,6 +102,24 @@ def test_staged_failure_changes_nothing_and_removes_created_folders(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_staged_never_overwrites_a_file_its_marker_does_not_list(tmp_path):
+    """A second run that now produces b.txt, where someone put a b.txt of their own: refused, and
+    nothing changes; with force it is written."""
+    out = tmp_path / "o"
+    with files.Staged(out, ".m") as st:
+        st.write("a.txt", "ours 1")
+    (out / "b.txt").write_text("theirs")
+    with pytest.raises(files.OutputError, match="b.txt exists and was not written by this command"):
+        with files.Staged(out, ".m") as st:
+            st.write("a.txt", "ours 2")
+            st.write("b.txt", "ours 2")
+    assert (out / "a.txt").read_text() == "ours 1" and (out / "b.txt").read_text() == "theirs"
+    with files.Staged(out, ".m", force=True) as st:
+        st.write("a.txt", "ours 3")
+        st.write("b.txt", "ours 3")
+    assert (out / "b.txt").read_text() == "ours 3"
+
+
 def test_killed_run_leaves_the_previous_results_and_its_staging_is_cleaned(tmp_path):
     out = tmp_path / "run"
     assert ftsmc("simulate", "--out", str(out), "--no-figures", "--set", "horizon=0.2").returncode == 0
