@@ -14,10 +14,6 @@ _COMMANDS = {
 }
 
 
-class CLIError(Exception):
-    """A user error: printed as one line, exit code 2."""
-
-
 def main(argv=None) -> int:
     from .errors import OneLineParser, guarded
     ap = OneLineParser(prog="ftsmc", description=__doc__)
@@ -35,10 +31,11 @@ def main(argv=None) -> int:
         if mod not in modules:
             p = sub.add_parser(cmd, help="(not yet available)")
             p.set_defaults(_not_yet=cmd)
-    rc = guarded("ftsmc", lambda: setattr(main, "_args", ap.parse_args(argv)))
+    parsed = []                                           # guarded() returns an exit code, not the args
+    rc = guarded("ftsmc", lambda: parsed.append(ap.parse_args(argv)))
     if rc:
         return rc
-    args = main._args
+    args = parsed[0]
     if getattr(args, "_not_yet", None):
         print(f"ftsmc: error: '{args._not_yet}' is not built yet", file=sys.stderr)
         return 2

@@ -214,7 +214,7 @@ def run_compare(args) -> int:
         stage.write("table.md", "\n".join(md + st) + "\n")
         stage.write("metrics.json", files.json_text({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()}))
         print("\n".join(md + st))
-        claims = verdicts.table(verdicts.section4(table, {c: trajs[c][args.case] for c in CONTROLLER_IDS}))
+        claims = verdicts.table(verdicts.section4(table, {c: trajs[c][args.case] for c in CONTROLLER_IDS}, args.case))
         stage.write("verdicts.md", claims)
         print("\n" + claims, end="")
         if not args.no_figures:

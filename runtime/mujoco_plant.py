@@ -18,10 +18,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from .build import CFunction, function_entry, generated_dir, manifest
+from .robots import INERTIAL, bodies
 from .simulate import Problem, SimulationError, _k3_index, _sines_eval, initial_state
 
 INSTALL = "--plant mujoco needs MuJoCo: install ftsmc[mujoco] (pip install 'ftsmc[mujoco]')"
-INERTIAL = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 
 
 def require():
@@ -106,7 +106,7 @@ class Plant:
             m = mujoco.MjModel.from_xml_string(urdf_text(model))
         except ValueError as e:
             raise ValueError(f"--plant mujoco: MuJoCo cannot load {entry['urdf']}: {e}") from None
-        self.bodies = list(dict.fromkeys(n.rsplit(".", 1)[0] for n in arm if "." in n))
+        self.bodies = bodies(model)
         self.body_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in self.bodies]
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in entry["joints"]]
         if min(self.body_ids + jids) < 0 or m.nv != entry["n"]:
@@ -139,7 +139,7 @@ class Plant:
         return out
 
 
-def run(prob: Problem, progress=None) -> tuple[np.ndarray, dict]:
+def run(prob: Problem) -> tuple[np.ndarray, dict]:
     """The closed loop of SPEC §5 with MuJoCo as the plant; returns (log as simulate.run_c, plant entries)."""
     mujoco = require()
     plant = Plant(prob.model, prob.p_plant, prob.h)
@@ -181,10 +181,10 @@ def run(prob: Problem, progress=None) -> tuple[np.ndarray, dict]:
                 mujoco.mj_forward(m, d)                                  # true q'' at (t, q, q', tau)
                 D = d.qacc[vadr] - np.ravel(fwd(q, dq, tau, prob.p_nom, zero_f)[0])
                 rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, dhat] + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
-                if progress and k % (prob.log_every * 1000) == 0:
-                    progress(k / prob.n_steps)
+                mujoco.mj_RungeKutta(m, d, 4)                            # mj_step without its mj_forward again
+            else:
+                mujoco.mj_step(m, d)
             x = xn
-            mujoco.mj_step(m, d)
             if not np.all(np.isfinite(d.qvel)):
                 raise SimulationError(f"{prob.controller}: MuJoCo state not finite at t = {t:.4f} s", t)
     finally:

@@ -50,10 +50,6 @@ def bodies(model: str) -> list[str]:
     return list(dict.fromkeys(n.rsplit(".", 1)[0] for n in arm if "." in n))
 
 
-def joints(model: str) -> list[str]:
-    return list(manifest()["models"][model]["joints"])
-
-
 def validate(scen: dict, model: str, error) -> None:
     """Keys, types and signs of [nominal] and [plant] of a URDF robot; ``error(msg)`` builds the exception."""
     from .scenario import _number, _vector, unknown

@@ -103,7 +103,7 @@ def controller_gains(scen: dict, controller: str) -> dict[str, float]:
     """The controller's own parameters by name (its step's ``p`` entries: nominal arm, gains, h),
     e.g. for metrics.compute: a law without kap1/kap2 gets no reach bound."""
     values = scenario_mod.controller_values(scen, controller)
-    port = next(p for p in function_entry(f"{scen['model']}_{controller}_step")["inputs"] if p["name"] == "p")
+    port = _port(function_entry(f"{scen['model']}_{controller}_step"), "p")
     return {n: values[n] for n in port["entries"] if n in values}
 
 

@@ -74,11 +74,13 @@ def _per_joint(values_by_joint: list[dict], key: str) -> str:
     return combine([smallest(d, key) for d in values_by_joint])
 
 
-def section4(table: dict, trajs: dict, observers=("proposed", "ftdo", "sto", "ndo")) -> list[tuple[str, str, str]]:
+def section4(table: dict, trajs: dict, case: int = 1,
+             observers=("proposed", "ftdo", "sto", "ndo")) -> list[tuple[str, str, str]]:
     """The paper's Section IV claims (SPEC §6) on the comparison runs.
 
     ``table``: {controller: {case: metrics.compute(...)}}; ``trajs``: {controller: Trajectory of
-    case 1}. Returns (claim, verdict, evidence) rows; verdicts yes / tie / partly / no."""
+    ``case``}, the case whose metrics the single-run claims use. Returns (claim, verdict, evidence)
+    rows; verdicts yes / tie / partly / no."""
     import numpy as np
     ids = list(table)
     others = [c for c in ids if c != "proposed"]
@@ -95,7 +97,7 @@ def section4(table: dict, trajs: dict, observers=("proposed", "ftdo", "sto", "nd
     spread = max(tp) - min(tp)
     claims.append(("settling time barely changes across the initial states", yes_no(spread < 0.25 * max(tp)),
                    f"proposed {fmt(min(tp))}-{fmt(max(tp))} s (spread {fmt(spread)} s)"))
-    first = {c: next(iter(table[c].values())) for c in ids}
+    first = {c: table[c][case] for c in ids}
     ch = {c: max(first[c]["chattering"]) for c in ids}
     hp = {c: max(first[c]["chattering_hp"]) for c in ids}
     sign_laws = [c for c in ("nftsmc", "ftntsmc") if c in ids]
@@ -116,7 +118,7 @@ def section4(table: dict, trajs: dict, observers=("proposed", "ftdo", "sto", "nd
     verdict = combine([smallest(acc, "proposed"), _per_joint(rms_joint, "proposed")])
     claims.append(("the AFTDO estimates D more accurately than the other observers", verdict,
                    "max abs(D - D_hat) after settling: " + ", ".join(f"{c} {fmt(acc[c])}" for c in obs)
-                   + "; RMS after 2 s per joint: " + ", ".join(f"{c} {fmt(rms[c][0])}/{fmt(rms[c][1])}" for c in obs)))
+                   + "; RMS after 2 s per joint: " + ", ".join(f"{c} {'/'.join(fmt(v) for v in rms[c])}" for c in obs)))
     spd = {c: _obs_time(trajs[c]) for c in obs}
     claims.append(("the AFTDO estimates D faster than the other observers", smallest(spd, "proposed"),
                    "last time abs(D - D_hat) > 0.5 rad/s² (s): " + ", ".join(f"{c} {fmt(spd[c])}" for c in obs)))

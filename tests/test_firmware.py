@@ -96,7 +96,7 @@ def test_export_layout_order_and_determinism(tmp_path):
     b = export.export_bundle(tmp_path / "b", "ndo", "double")
     assert export.bundle_digest(a) == export.bundle_digest(b)
     for rel in ("include/ftsmc.h", "src/ftsmc.c", "src/arm2pm_ndo_step.c", "src/arm2pm_ndo_init.c",
-                "example/main.c", "Makefile", "README.md", "board/mps2_an386.ld"):
+                "example/main.c", "Makefile", "README.md", "board/mps2.ld"):
         assert (a / rel).is_file(), rel
     entry = export.manifest()["functions"]["arm2pm_ndo_step"]
     names = export.port(entry, "p")["entries"]

@@ -21,19 +21,18 @@ from pathlib import Path
 import numpy as np
 
 from .. import build, export, scenario
+from .robots import ROBOTS
 
 CLOCK_MHZ = 168.0          # STM32F4-class Cortex-M4F
 M7_CLOCK_MHZ = 216.0       # STM32F7-class Cortex-M7 (fpv5-d16 double-precision FPU)
 CORES = {"m4f": "mps2-an386", "m7": "mps2-an500"}      # bundle Makefile CORE -> QEMU machine
-ROBOTS = ("ur5", "panda")
 BENCH_SAMPLES = 50         # steps traced per configuration
-QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config",
-        "enable=on,target=native"]
+QEMU_OPTIONS = ["-nographic", "-semihosting-config", "enable=on,target=native"]
 
 
 def qemu(core: str = "m4f") -> list[str]:
     """The QEMU command line of a core's board (semihosting console)."""
-    return [QEMU[0], "-M", CORES[core]] + QEMU[3:]
+    return ["qemu-system-arm", "-M", CORES[core]] + QEMU_OPTIONS
 ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm")
 SECTION = "## Firmware (Cortex-M4F, QEMU mps2-an386)"
 
@@ -382,7 +381,6 @@ def _variant(traj: dict, work: Path, precision: str, baked: bool, samples: int, 
             "step_object_text": size_berkeley(obj)[0], "firmware_text": full[0],
             "instructions_per_step": round(mean, 1), "instructions_min": int(min(counts)),
             "instructions_max": int(max(counts)), "steps_traced": len(counts),
-            "us_per_step_168MHz": round(mean / CLOCK_MHZ, 2),
             "double_math_symbols": len(double_math_symbols(elf)), "heap_symbols": len(heap_symbols(elf)),
             "soft_double_symbols": len([x for x in symbols(elf) if x.startswith("__aeabi_d")]),
             "core": core, "clock_mhz": clock, "us_per_step": round(mean / clock, 2)}
@@ -409,8 +407,8 @@ def firmware_figures(samples: int = BENCH_SAMPLES, progress=None) -> dict:
     Keys ``float_runtime``, ``float_baked``, ``double_runtime``, ``double_baked``; each holds
     text/data/bss (bytes the controller adds to the linked firmware, libm included),
     ``step_object_text``, ``instructions_per_step`` (mean over the first ``samples`` samples of
-    case 1), min/max, and ``us_per_step_168MHz`` = instructions / 168 MHz, a lower bound at one
-    cycle per instruction; key ``robots``: :func:`robot_figures` of the URDF robots that are
+    case 1), min/max, and ``us_per_step`` = instructions / ``clock_mhz`` (168 MHz on the M4F), a
+    lower bound at one cycle per instruction; key ``robots``: :func:`robot_figures` of the URDF robots that are
     generated. Requires arm-none-eabi-gcc and qemu-system-arm.
     """
     say = progress or (lambda msg: None)
@@ -438,10 +436,10 @@ def markdown(fig: dict) -> str:
         prec, kind = key.split("_")
         rows.append(f"| {prec}, {kind} parameters | {f['text']} | {f['data']} | {f['bss']} | "
                     f"{f['step_object_text']} | {f['instructions_per_step']:.0f} ({f['instructions_min']}–"
-                    f"{f['instructions_max']}) | {f['us_per_step_168MHz']:.1f} |")
+                    f"{f['instructions_max']}) | {f['us_per_step']:.1f} |")
     n = next(iter(fig.values()))["steps_traced"]
     h_us = float(scenario.load()["h"]) * 1e6
-    share = {k: f["us_per_step_168MHz"] / h_us for k, f in fig.items() if k != "robots"}
+    share = {k: f["us_per_step"] / h_us for k, f in fig.items() if k != "robots"}
     budget = "; ".join(f"{k.replace('_', ', ')} {v:.0%}" for k, v in share.items())
     over = [k.replace("_", ", ") for k, v in share.items() if v > 1]
     verdict = (f"Over budget even at this bound: {'; '.join(over)}." if over else

@@ -32,7 +32,7 @@ else
 $(error CORE must be m4f or m7 (got $(CORE)))
 endif
 ARM_CFLAGS = $(CFLAGS) $(ARM_ARCH) -ffunction-sections -fdata-sections
-ARM_LDFLAGS = $(ARM_ARCH) -T board/$(BOARD).ld -nostartfiles --specs=nano.specs -Wl,--gc-sections
+ARM_LDFLAGS = $(ARM_ARCH) -T board/mps2.ld -nostartfiles --specs=nano.specs -Wl,--gc-sections
 
 SRC = $(wildcard src/*.c)
 HDR = include/ftsmc.h board/board.h $(wildcard src/*.h)
@@ -47,7 +47,7 @@ $(BUILD)/host/ftsmc_example: $(SRC) board/board_host.c $(MAIN) $(HDR)
 	$(HOST_CC) $(CFLAGS) -o $@ $(SRC) board/board_host.c $(MAIN) -lm
 
 arm: $(BUILD)/arm/ftsmc_example.elf
-$(BUILD)/arm/ftsmc_example.elf: $(ARM_OBJ) board/$(BOARD).ld
+$(BUILD)/arm/ftsmc_example.elf: $(ARM_OBJ) board/mps2.ld
 	$(ARM_CC) $(ARM_LDFLAGS) -o $@ $(ARM_OBJ) -lm
 $(BUILD)/arm/%.o: src/%.c $(HDR)
 	@mkdir -p $(@D)

@@ -1,7 +1,7 @@
 /* board_mps2.c: startup and console for the Arm MPS2 boards QEMU emulates, AN386 (Cortex-M4F,
  * qemu-system-arm -M mps2-an386) and AN500 (Cortex-M7 with the double-precision FPU fpv5-d16,
- * -M mps2-an500): the same code for both, the board is chosen by its linker script
- * (mps2_an386.ld / mps2_an500.ld, Makefile CORE=m4f|m7). From runtime/templates/board_mps2.c.
+ * -M mps2-an500): the same code and memory map (mps2.ld) for both; Makefile CORE=m4f|m7 picks
+ * the compiler flags and QEMU's machine. From runtime/templates/board_mps2.c.
  *
  * Vector table, reset handler (copy .data, zero .bss, enable the FPU, call main) and board.h
  * over Arm semihosting (BKPT 0xAB): QEMU needs -semihosting-config enable=on,target=native.

@@ -1,5 +1,6 @@
-/* mps2_an386.ld: memory map of the Arm MPS2 AN386 board (Cortex-M4F) as QEMU models it:
- * code SRAM ("flash") at 0x00000000, data SRAM at 0x20000000. From runtime/templates/. */
+/* mps2.ld: memory map of the Arm MPS2 boards AN386 (Cortex-M4F) and AN500 (Cortex-M7) as QEMU
+ * models them, the same on both: code SRAM ("flash") at 0x00000000, data SRAM at 0x20000000.
+ * From runtime/templates/. */
 ENTRY(Reset_Handler)
 
 MEMORY
