@@ -20,6 +20,13 @@ class UsageError(ValueError):
     pass
 
 
+def default_models() -> list[tuple[RobotModel, bool]]:
+    """(robot, with controllers) of the default set: DEFAULT_ARMS (the paper's 2-link point-mass
+    arm with every controller, a 3-link distributed-mass arm) and the shipped URDF robots."""
+    arms = [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
+    return arms + [(shipped(name), True) for name in DEFAULT_ROBOTS]
+
+
 def _generated_dir() -> Path:
     import ftsmc.generated
     return Path(ftsmc.generated.__file__).parent
@@ -199,15 +206,12 @@ def _main(ap, argv) -> int:
         check_writable(out)
     try:
         from ftsmc.runtime import scenario
-        arms = []
-        default = not args.arm and not args.urdf
-        for spec in args.arm or (DEFAULT_ARMS if default else ()):
+        arms = default_models() if not args.arm and not args.urdf else []
+        for spec in args.arm or ():
             n, pm, ctrl = _parse_arm(spec)
             arms.append((planar_arm(n, point_mass=pm), ctrl))
         for r in args.urdf or ():
             arms.append((from_urdf(r["path"], r["name"], r["tip"], r["lock"]), r["ctrl"]))
-        if default:
-            arms += [(shipped(name), True) for name in DEFAULT_ROBOTS]
         names = [a.name for a, _ in arms]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:

@@ -45,9 +45,9 @@ _TABLE = {
     "ftntsmc": (surfaces.ntsm, reaching.power_plus_switch, observers.no_observer),
     "ntsmc": (surfaces.ntsm, reaching.switch, observers.no_observer),
     # boundary-layer variants (beyond SPEC §6): sign(s) replaced by sat(s/phi)
-    "nftsmc_bl": (surfaces.linear_nftsm, reaching.linear_plus_sat, observers.no_observer),
-    "ftntsmc_bl": (surfaces.ntsm, reaching.power_plus_sat, observers.no_observer),
-    "ntsmc_bl": (surfaces.ntsm, reaching.sat_switch, observers.no_observer),
+    "nftsmc_bl": (surfaces.linear_nftsm, reaching.boundary_layer(reaching.linear_plus_switch), observers.no_observer),
+    "ftntsmc_bl": (surfaces.ntsm, reaching.boundary_layer(reaching.power_plus_switch), observers.no_observer),
+    "ntsmc_bl": (surfaces.ntsm, reaching.boundary_layer(reaching.switch), observers.no_observer),
 }
 CONTROLLER_IDS = tuple(_TABLE)
 H = sp.Symbol("h", positive=True)

@@ -7,7 +7,7 @@ from . import spatial
 from .controllers import CONTROLLER_IDS, controller, step_spec
 from .dynamics import absolute_angle_trig
 from .program import Program, needed
-from .robots import RobotModel, planar_arm
+from .robots import RobotModel
 from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols
 
 
@@ -90,12 +90,4 @@ def controller_specs(robot: RobotModel, ids=CONTROLLER_IDS) -> list[FunctionSpec
     for cid in ids:
         out.extend(step_spec(controller(cid), robot))
     return out
-
-
-def default_models() -> list[tuple[RobotModel, bool]]:
-    """(robot, with controllers): the paper's 2-link point-mass arm, a 3-link distributed-mass
-    arm, and the shipped UR5 and Franka Panda with every controller."""
-    from .robots import SHIPPED, shipped
-    return ([(planar_arm(2, point_mass=True), True), (planar_arm(3, point_mass=False), False)]
-            + [(shipped(name), True) for name in SHIPPED])
 

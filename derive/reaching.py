@@ -55,20 +55,11 @@ def _sat(phi: sp.Symbol) -> sp.Expr:
     return sp.Min(sp.Max(S / phi, -1), 1)
 
 
-def linear_plus_sat() -> ReachingLaw:
-    """nftsmc_bl: ``-ks s - kw sat(s/phi)`` (boundary layer of width phi)."""
-    ks, kw, phi = sp.symbols("ks kw phi", positive=True)
-    return ReachingLaw("linear_plus_sat", (ks, kw, phi), positive(ks, kw, phi), -ks * S - kw * _sat(phi))
-
-
-def power_plus_sat() -> ReachingLaw:
-    """ftntsmc_bl: ``-kap1 sig^nu1(s) - kap2 sig^nu2(s) - kw sat(s/phi)``."""
-    params, conds, u = _power_terms()
-    kw, phi = sp.symbols("kw phi", positive=True)
-    return ReachingLaw("power_plus_sat", params + (kw, phi), conds + positive(kw, phi), u - kw * _sat(phi))
-
-
-def sat_switch() -> ReachingLaw:
-    """ntsmc_bl: ``-kw sat(s/phi)``."""
-    kw, phi = sp.symbols("kw phi", positive=True)
-    return ReachingLaw("sat_switch", (kw, phi), positive(kw, phi), -kw * _sat(phi))
+def boundary_layer(law):
+    """The law ``law()`` with sign(s) replaced by sat(s/phi) (a boundary layer of width phi):
+    the *_bl variants of the sign-based laws."""
+    def make() -> ReachingLaw:
+        base, phi = law(), sp.Symbol("phi", positive=True)
+        return ReachingLaw(f"{base.name}_bl", base.params + (phi,), base.conditions + positive(phi),
+                           base.u_r.subs(sp.sign(S), _sat(phi)))
+    return make

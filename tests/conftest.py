@@ -72,7 +72,8 @@ def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
 @pytest.fixture(scope="session")
 def specs():
     """Every FunctionSpec derive-all generates by default, by name."""
-    from ftsmc.derive.functions import controller_specs, default_models, dynamics_specs
+    from ftsmc.derive.cli import default_models
+    from ftsmc.derive.functions import controller_specs, dynamics_specs
     out = {}
     for arm, with_ctrl in default_models():
         for s in dynamics_specs(arm) + (controller_specs(arm) if with_ctrl else []):

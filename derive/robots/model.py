@@ -49,8 +49,7 @@ class RobotModel:
     ``params``: the ordered arm parameters (SPEC §7 names for the planar family, SPEC §8 per-body
     inertial entries then ``g`` for URDF robots); ``friction_params`` those of
     ``F = Fc tanh(q'/vs) + Fv q'``. ``defs`` are the intermediates (``derive.program``) that the
-    expressions ``N, B, G, h = B q' + G, T, V, regressor`` may use. ``regressor`` is ``None`` when
-    the parameters do not enter linearly (planar family: link lengths)."""
+    expressions ``N, B, G, h = B q' + G, T, V`` may use."""
 
     name: str
     source: str                             # "planar" or "urdf"
@@ -68,7 +67,6 @@ class RobotModel:
     B: sp.Matrix
     G: sp.Matrix
     h: sp.Matrix
-    regressor: sp.Matrix | None = None
     defaults: dict = field(default_factory=dict)        # parameter name -> default value
     info: dict = field(default_factory=dict)            # plain data for the manifest (chain, limits, ...)
     files: dict = field(default_factory=dict)           # extra files for generated/<name>/ (the URDF)

@@ -119,5 +119,7 @@ def section(res: dict) -> list[str]:
 
 
 def _robot_goal_keys() -> set[str]:
-    return {f"{k}_{r}_{s}" for r in ROBOTS for k, s in (("fd", "vs_recursive"), ("fd", "vs_pinocchio"),
-                                                        ("id", "vs_recursive"))} | {"derive_7dof_s"}
+    """The keys :func:`goals` adds (asked of it, so the two cannot drift apart)."""
+    keys = set()
+    goals({}, lambda key, *rest: keys.add(key))
+    return keys

@@ -150,7 +150,6 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
         def pin_for(p):
             key = tuple(np.round(p, 15))
             if key not in pins:
-                pins.clear()
                 pins[key] = _pinocchio(chain, gravity, p, fidx, pin_choice)
             return pins[key]
         pin_for(p_arm)
