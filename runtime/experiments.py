@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from . import files, metrics, scenario, verdicts
 from .build import manifest
-from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, controller_gains, simulate
+from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, controller_gains, log_bytes, simulate
 
 MARKER = ".ftsmc-run"             # lists the files a run wrote into --out (runtime.files)
 FULL_RATE_LOG_BYTES = 2**28       # above this, metrics use the log_every-decimated log
@@ -53,8 +53,7 @@ def _load(args) -> dict:
 
 
 def _full_rate(scen: dict) -> bool:
-    n_steps = scen["horizon"] / scen["h"]
-    return n_steps * (1 + 8 * scenario.n_joints(scen)) * 8 <= FULL_RATE_LOG_BYTES
+    return log_bytes(scen, 1) <= FULL_RATE_LOG_BYTES
 
 
 def _run(scen: dict, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
@@ -65,9 +64,9 @@ def _run(scen: dict, controller: str, case: int, plant: str = "generated") -> tu
     return traj, m
 
 
-def _every(traj: Trajectory, scen: dict) -> int:
-    """Decimation from the run's log to the scenario's log_every."""
-    return max(1, int(round(scen["h"] * scen["log_every"] / traj.dt)))
+def _every(scen: dict) -> int:
+    """Decimation from the log of :func:`_run` to the scenario's log_every."""
+    return scen["log_every"] if _full_rate(scen) else 1
 
 
 def _decimate(traj: Trajectory, k: int) -> Trajectory:
@@ -117,7 +116,7 @@ def run_simulate(args) -> int:
         for case in tqdm(cases, desc=f"simulate {args.controller}", unit="run", disable=len(cases) == 1):
             traj, m = _run(scen, args.controller, case, args.plant)
             sub = "" if len(cases) == 1 else f"case{case}/"
-            kept = _decimate(traj, _every(traj, scen))
+            kept = _decimate(traj, _every(scen))
             write_csv(kept, stage.path(sub + "trajectory.csv"))
             stage.write(sub + "metrics.json", files.json_text(m))
             stage.write(sub + "plant.json", files.json_text(traj.plant))
@@ -155,7 +154,7 @@ def comparison(scen: dict, progress: bool = True, plant: str = "generated") -> t
     trajs: dict = {c: {} for c in CONTROLLER_IDS}
     for cid, case in tqdm(runs, desc="compare", unit="run", disable=not progress):
         traj, m = _run(scen, cid, case, plant)
-        table[cid][case], trajs[cid][case] = m, _decimate(traj, _every(traj, scen))
+        table[cid][case], trajs[cid][case] = m, _decimate(traj, _every(scen))
     return table, trajs
 
 

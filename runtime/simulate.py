@@ -99,6 +99,13 @@ def _sines(section: dict, nq: int, where: str) -> tuple[int, np.ndarray]:
     return K, np.concatenate([off] + [p.ravel() for p in parts] + [chirp if where == "disturbance" else 0 * chirp])
 
 
+def log_bytes(scen: dict, log_every: int) -> int:
+    """Bytes a run of ``scen`` logs when it keeps every ``log_every``-th sample (an upper bound:
+    1 + 8 nq doubles per row)."""
+    n_steps = int(round(scen["horizon"] / scen["h"]))
+    return -(-n_steps // log_every) * (1 + 8 * scenario_mod.n_joints(scen)) * 8
+
+
 def controller_gains(scen: dict, controller: str) -> dict[str, float]:
     """The controller's own parameters by name (its step's ``p`` entries: nominal arm, gains, h),
     e.g. for metrics.compute: a law without kap1/kap2 gets no reach bound."""
@@ -162,10 +169,10 @@ def problem(scen: dict, controller: str = "proposed", case: int = 1) -> Problem:
     if q0.shape != (nq,):
         raise scenario_mod.ScenarioError(f"model {model} has {nq} joints; the scenario has {q0.size}")
     n_steps = int(round(horizon / h))
-    log_bytes = -(-n_steps // scen["log_every"]) * (1 + 8 * nq) * 8
-    if log_bytes > MAX_LOG_BYTES:
+    size = log_bytes(scen, scen["log_every"])
+    if size > MAX_LOG_BYTES:
         raise scenario_mod.ScenarioError(
-            f"the log would take {log_bytes / 2**30:.3g} GiB ({n_steps} samples, log_every = {scen['log_every']}), "
+            f"the log would take {size / 2**30:.3g} GiB ({n_steps} samples, log_every = {scen['log_every']}), "
             f"over the limit of {MAX_LOG_BYTES / 2**30:g} GiB (simulate.MAX_LOG_BYTES); raise log_every")
     return Problem(model, controller, nq, n_steps, scen["log_every"], h, p_ctrl,
                    _ordered(values, arm_names, "nominal"), _ordered(plant, arm_names, "plant"),
