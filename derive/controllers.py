@@ -11,7 +11,7 @@ from .conditions import Condition
 from . import spatial
 from .program import Program, needed
 from .robots import RobotModel
-from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols
+from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols, matrices
 
 
 @dataclass(frozen=True)
@@ -121,13 +121,12 @@ def step_spec(ctrl: Controller, arm: RobotModel) -> tuple[FunctionSpec, Function
     outs = (("tau", tau), ("x_next", sp.Matrix(nxt) if nxt else sp.zeros(0, 1)), ("s", sp.Matrix(s)),
             ("D_hat", sp.Matrix(D_hat)), ("tau_cmd", tau_cmd))
     solves = ((tuple(f0), Solve(arm.N, tau - arm.h, symmetric=True)),) if nxt else ()
-    mats = [m for _, m in outs] + [m for _, sv in solves for m in (sv.A, sv.b)]
     step = FunctionSpec(
         f"{arm.name}_{ctrl.id}_step",
         f"One sample of controller {ctrl.id} on {arm.name} (SPEC §5, §9): applied tau, next state, s, D_hat, "
         "commanded tau.",
         joint_inputs + (Port("x", x), Port("p", p), joint_port(arm, "tau_max", tau_max)),
-        outs, {"x_next": [v.name for v in x]}, solves=solves, defs=needed(prog.defs, mats))
+        outs, {"x_next": [v.name for v in x]}, solves=solves, defs=needed(prog.defs, matrices(outs, solves)))
     x0 = [obs.init[k].subs(observers.DQ, dq[i]) for k in range(nx) for i in range(n)]
     init = FunctionSpec(
         f"{arm.name}_{ctrl.id}_init",

@@ -8,7 +8,7 @@ from .controllers import CONTROLLER_IDS, controller, step_spec
 from .dynamics import absolute_angle_trig
 from .program import Program, needed
 from .robots import RobotModel
-from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols
+from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols, matrices
 
 
 def _ports(robot: RobotModel):
@@ -18,8 +18,7 @@ def _ports(robot: RobotModel):
 
 
 def _spec(name, doc, inputs, outputs, defs=(), entries=None) -> FunctionSpec:
-    mats = [m for _, out in outputs for m in ((out.A, out.b) if isinstance(out, Solve) else (out,))]
-    return FunctionSpec(name, doc, inputs, outputs, entries, defs=needed(defs, mats))
+    return FunctionSpec(name, doc, inputs, outputs, entries, defs=needed(defs, matrices(outputs)))
 
 
 def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bias", solver: str = "ldl",

@@ -25,6 +25,13 @@ class Solve:
         return self.b.shape
 
 
+def matrices(outputs, solves=()) -> list[sp.Matrix]:
+    """Every matrix that outputs ``(name, matrix or Solve)`` and solves ``(symbols, Solve)`` use
+    (a Solve: its A and b), e.g. to keep only the intermediates they need."""
+    items = [o for _, o in solves] + [o for _, o in outputs]
+    return [m for o in items for m in ((o.A, o.b) if isinstance(o, Solve) else (o,))]
+
+
 @dataclass(frozen=True)
 class Port:
     """A named input: a column of symbols (entry names = symbol names) or a matrix output."""
@@ -61,11 +68,7 @@ class FunctionSpec:
                 raise ValueError(f"{self.name}: intermediate {s} uses symbols that are not defined before it: {extra}")
             known.add(s)
         known |= {s for syms, _ in self.solves for s in syms}
-        used = set()
-        for out in [o for _, o in self.solves] + [o for _, o in self.outputs]:
-            mats = (out.A, out.b) if isinstance(out, Solve) else (out,)
-            for m in mats:
-                used |= m.free_symbols
+        used = set().union(*(m.free_symbols for m in matrices(self.outputs, self.solves)))
         extra = sorted(s.name for s in used - known)
         if extra:
             raise ValueError(f"{self.name}: outputs use symbols that are not inputs: {extra}")
