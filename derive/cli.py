@@ -102,7 +102,8 @@ def model_json(arm: RobotModel, with_ctrl: bool) -> dict:
             "controllers": list(CONTROLLER_IDS) if with_ctrl else [],
             "arm_params": [s.name for s in arm.params], "friction_params": [s.name for s in arm.friction_params],
             "defaults": {k: arm.defaults[k] for k in sorted(arm.defaults)},
-            **{k: v for k, v in arm.info.items() if k not in ("point_mass", "source")}}
+            **{k: v for k, v in arm.info.items() if k not in ("point_mass", "source")},
+            **({"urdf_sha256": codegen.sha256(arm.files[arm.info["urdf"]])} if "urdf" in arm.info else {})}
 
 
 class _UrdfAction(argparse.Action):
@@ -127,30 +128,51 @@ class _UrdfAction(argparse.Action):
         ns.urdf = robots
 
 
-def _managed(out: Path, models: list[str]) -> set[str]:
-    """Files derive-all owns in ``out``: the manifest and everything in the model folders."""
-    have = {"manifest.json"} if (out / "manifest.json").exists() else set()
-    for m in models:
-        if (out / m).is_dir():
-            have |= {str(p.relative_to(out)) for p in (out / m).rglob("*") if p.is_file()}
-    return have
+def listed(manifest: dict) -> set[str]:
+    """Every file a derive-all manifest says it wrote (relative paths): each function's C, header
+    and .casadi, each model's URDF copy, and the manifest itself."""
+    out = {"manifest.json"}
+    for entry in manifest.get("functions", {}).values():
+        for key, f in entry.get("files", {}).items():
+            out |= {f["path"]} if key == "casadi" else {f["c"], f["h"]}
+    out |= {m["urdf"] for m in manifest.get("models", {}).values() if m.get("urdf")}
+    return {p for p in out if isinstance(p, str) and not Path(p).is_absolute() and ".." not in Path(p).parts}
+
+
+def _owned(out: Path) -> set[str]:
+    """Files derive-all wrote into ``out`` before (its manifest's list; nothing without one)."""
+    import json
+    try:
+        return listed(json.loads((out / "manifest.json").read_text()))
+    except (OSError, ValueError, AttributeError, TypeError, KeyError):
+        return set()
 
 
 def write(files: dict[str, bytes], out: Path) -> list[str]:
-    """Write ``files`` under ``out`` (each atomically, the manifest last), removing stale files in
-    the model folders; returns changed paths."""
+    """Write ``files`` under ``out`` (each atomically, the manifest last) and remove the files the
+    previous manifest listed that are no longer generated; returns changed paths. A file derive-all
+    did not write is never removed, and never overwritten (one line naming it)."""
     from ftsmc.runtime.files import Outputs
-    models = sorted({p.split("/")[0] for p in files if "/" in p})
+    owned = _owned(out)
+    foreign = [rel for rel in sorted(files) if rel not in owned and (out / rel).exists()
+               and (out / rel).read_bytes() != files[rel]]
+    if foreign:
+        raise UsageError(f"--out {out}: {foreign[0]} exists and was not written by derive-all (not in its "
+                         "manifest.json); remove it or choose another folder")
     changed = []
     with Outputs() as made:
-        for rel in sorted(_managed(out, models) - set(files)):
-            (out / rel).unlink()
-            changed.append(rel)
         for rel, data in sorted(files.items(), key=lambda kv: (kv[0] == "manifest.json", kv[0])):
             path = out / rel
             if not path.exists() or path.read_bytes() != data:
                 made.write(path, data)
                 changed.append(rel)
+        for rel in sorted(owned - set(files)):         # after the new manifest: stale files of ours
+            p = out / rel
+            if p.is_file():
+                p.unlink()
+                changed.append(rel)
+                if p.parent != out and p.parent.is_dir() and not any(p.parent.iterdir()):
+                    p.parent.rmdir()
     return changed
 
 
@@ -164,10 +186,13 @@ def _is_generated(out: Path) -> bool:
 
 
 def stale(files: dict[str, bytes], out: Path) -> list[str]:
-    """Paths under ``out`` that differ from, lack, or are not in ``files``."""
+    """Paths under ``out`` that differ from or lack in ``files``, then files of ours that are not in
+    ``files``: listed by the old manifest, or unlisted files in a model folder (leftovers)."""
     models = sorted({p.split("/")[0] for p in files if "/" in p})
     bad = [rel for rel in sorted(files) if not (out / rel).exists() or (out / rel).read_bytes() != files[rel]]
-    return bad + sorted(_managed(out, models) - set(files))
+    extra = _owned(out) | {str(p.relative_to(out)) for m in models if (out / m).is_dir()
+                           for p in (out / m).rglob("*") if p.is_file()}
+    return bad + sorted(p for p in extra - set(files) if (out / p).exists())
 
 
 def main(argv=None) -> int:
@@ -194,10 +219,12 @@ def _main(ap, argv) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     from ftsmc.runtime.files import check_writable, out_dir
-    if args.out is None and not args.check and (args.urdf or args.arm):
+    package = args.out is None or Path(args.out).resolve() == _generated_dir().resolve()
+    if package and not args.check and (args.urdf or args.arm):
         asked = " ".join([f"--arm {a}" for a in args.arm or ()] + [f"--urdf {r['path']}" for r in args.urdf or ()])
         raise UsageError(f"{asked} is not the default model set ({' '.join(DEFAULT_ARMS)} and {', '.join(DEFAULT_ROBOTS)}): "
-                         "writing it into the package's generated/ would remove the other models' files; pass --out DIR")
+                         "writing it into the package's generated/ would remove the other models' files; "
+                         "pass --out DIR (another folder)")
     out = out_dir(args.out) if args.out is not None else _generated_dir()
     if not args.check and out.is_dir() and any(out.iterdir()) and not _is_generated(out):
         raise UsageError(f"--out {out} is not empty and holds no derive-all manifest.json (not written by derive-all); "
@@ -217,6 +244,9 @@ def _main(ap, argv) -> int:
         if dup:
             raise UsageError(f"model name {dup[0]} is given twice (use --name)")
         validate_scenario(scenario.load(args.scenario), arms)
+        for arm, _ in arms[len(arms) - len(args.urdf or ()):] if not args.quiet else ():   # what --urdf files needed
+            for note in arm.info.get("notes", ()):
+                print(f"derive-all: note: {arm.name}: {note}", file=sys.stderr)
     except (UsageError, ModelError, GainError, ValueError, KeyError) as e:
         msg = f"missing scenario field {e}" if isinstance(e, KeyError) else str(e)
         print(f"derive-all: error: {msg}", file=sys.stderr)

@@ -17,7 +17,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .build import CFunction, function_entry, generated_dir, manifest
+from .build import CFunction, function_entry, manifest, model_urdf
 from .robots import INERTIAL, bodies
 from .simulate import Problem, SimulationError, _k3_index, _sines_eval, initial_state
 
@@ -37,7 +37,7 @@ def urdf_text(model: str) -> str:
     """The model's URDF for MuJoCo: no visual/collision/transmission elements, locked joints fixed,
     no mimic tags, and compiler options (fuse fixed links, keep the file's inertia)."""
     entry = manifest()["models"][model]
-    root = ET.fromstring((generated_dir() / entry["urdf"]).read_text())
+    root = ET.fromstring(model_urdf(model).read_text())
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for el in link.findall(tag):

@@ -178,7 +178,7 @@ def _robot(robot):
     from ftsmc.runtime.build import manifest
     entry = manifest()["models"].get(robot)
     if entry and "chain" in entry:
-        full = pin.buildModelFromUrdf(str(bench.robots.urdf_path(entry)))
+        full = pin.buildModelFromUrdf(str(bench.robots.urdf_path(robot)))
         keep, q_lock = {j["joint"] for j in entry["chain"]}, pin.neutral(full)
         for joint, value in entry.get("locked", {}).items():
             q_lock[full.idx_qs[full.getJointId(joint)]] = value

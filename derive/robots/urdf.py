@@ -8,7 +8,6 @@ defaults.
 from __future__ import annotations
 
 import logging
-import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,6 +17,8 @@ import sympy as sp
 from .. import spatial
 from ..program import Program
 from .model import Body, Chain, Joint, ModelError, RobotModel, friction
+from .urdf_check import c_identifier, check_chain_joint, check_model_name, check_tree, model_name as _model_name, parse_xml, \
+    unique_identifiers
 
 SNAP = 1e-12            # SPEC §8: rpy round-off
 MAX_JOINTS = 16         # chain length limit (derivation cost grows as n^3 for B)
@@ -27,12 +28,17 @@ _MOVABLE = ("revolute", "continuous", "prismatic")
 
 
 def _load(path: Path):
+    """(yourdfpy robot, strict XML root, notes): the XML is checked first (urdf_check)."""
     try:
         import yourdfpy
     except ModuleNotFoundError:
         raise ModelError("reading URDF needs yourdfpy: pip install yourdfpy") from None
     if not path.is_file():
         raise ModelError(f"--urdf {path}: no such file")
+    xml = parse_xml(path)
+    if xml.tag != "robot":
+        raise ModelError(f"{path}: the root element is <{xml.tag}>, not <robot>")
+    notes = check_tree(xml)
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
@@ -41,11 +47,12 @@ def _load(path: Path):
         raise ModelError(f"{path}: not a readable URDF ({type(e).__name__}: {str(e).splitlines()[0]})") from None
     if robot is None or not robot.links:
         raise ModelError(f"{path}: no <link> elements")
-    return robot
+    return robot, xml, notes
 
 
-def _check_inertial(link) -> tuple[float, np.ndarray, np.ndarray]:
-    """(mass, centre of mass, inertia about it) in the link frame; refuses unphysical values."""
+def _check_inertial(link, physical: bool = True) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass, centre of mass, inertia about it) in the link frame; refuses unphysical values
+    (``physical``: not for links of the fixed base, whose inertia never enters the dynamics)."""
     if link.inertial is None:
         return 0.0, np.zeros(3), np.zeros((3, 3))
     m = float(link.inertial.mass or 0.0)
@@ -53,6 +60,8 @@ def _check_inertial(link) -> tuple[float, np.ndarray, np.ndarray]:
     Ic = np.asarray(link.inertial.inertia if link.inertial.inertia is not None else np.zeros((3, 3)), float)
     if not (np.isfinite(m) and np.all(np.isfinite(T)) and np.all(np.isfinite(Ic))):
         raise ModelError(f"link {link.name}: inertial values must be finite")
+    if not physical:
+        return m, T[:3, 3].copy(), Ic
     if m < 0:
         raise ModelError(f"link {link.name}: mass must be >= 0 (got {m:g})")
     ev = np.linalg.eigvalsh((Ic + Ic.T) / 2)
@@ -161,34 +170,30 @@ def _chain_joints(links, parent_of, children, tip, locked):
     return [j for j in _path(chains[maximal[0]], parent_of) if j.name in names]
 
 
-def _c_name(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_]", "_", name)
-
-
 def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict | None = None) -> RobotModel:
     """The serial chain of the URDF at ``path`` from its root to ``tip`` (default: the only leaf
     reached through movable joints), with joints in ``lock`` (name -> value) and every movable
     joint off the chain held fixed (at 0 unless given)."""
     path = Path(path)
-    robot = _load(path)
+    robot, xml, notes = _load(path)
     lock = dict(lock or {})
     links, parent_of, children, root = _tree(robot, path)
     joints_by_name = {j.name: j for j in robot.joints}
-    for jn in lock:
+    for jn, v in lock.items():
         if jn not in joints_by_name or joints_by_name[jn].type not in _MOVABLE:
             raise ModelError(f"--lock {jn}: no movable joint of that name")
+        if not np.isfinite(v):
+            raise ModelError(f"--lock {jn}={v}: the value must be finite")
     chain_joints = _chain_joints(links, parent_of, children, tip, lock)
+    xml_joints = {el.get("name"): el for el in xml.findall("joint")}
+    for j in chain_joints:
+        check_chain_joint(xml_joints[j.name])
     if len(chain_joints) > MAX_JOINTS:
         raise ModelError(f"the chain has {len(chain_joints)} movable joints; at most {MAX_JOINTS} are supported")
     for j in chain_joints:
         if j.mimic is not None:
             raise ModelError(f"joint {j.name}: mimic joints are not supported on the chain (lock it with --lock)")
-    model_name = name
-    if model_name is None:
-        model_name = _c_name(robot.name or path.stem)
-        model_name = model_name if re.match(r"[A-Za-z_]", model_name) else f"robot_{model_name}"
-    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model_name):
-        raise ModelError(f"--name {model_name!r}: must be a C identifier ([A-Za-z_][A-Za-z0-9_]*)")
+    model_name = check_model_name(name) if name is not None else _model_name(robot.name or path.stem)
 
     on_chain = {j.name: k + 1 for k, j in enumerate(chain_joints)}
     owner, pose = {root: 0}, {root: np.eye(4)}          # link -> body index (0: fixed base), pose in its frame
@@ -207,8 +212,13 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     mass = np.zeros(n + 1)
     first = np.zeros((n + 1, 3))
     rot = np.zeros((n + 1, 3, 3))
+    ignored = []
     for link in order:
-        m, c, Ic = _check_inertial(links[link])
+        m, c, Ic = _check_inertial(links[link], physical=owner[link] != 0)
+        if owner[link] == 0:
+            if m != 0 or np.any(Ic):
+                ignored.append(link)
+            continue
         if m == 0:
             continue
         T = pose[link]
@@ -243,9 +253,14 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     chain = Chain(tuple(joints), tuple(bodies), (zero, zero, -sp.S.One), g)
 
     names = tuple(j.name for j in chain_joints)
-    q = tuple(sp.Symbol(f"q_{_c_name(j)}", real=True) for j in names)
-    dq = tuple(sp.Symbol(f"dq_{_c_name(j)}", real=True) for j in names)
+    q = tuple(sp.Symbol(f"q_{c_identifier(j)}", real=True) for j in names)
+    dq = tuple(sp.Symbol(f"dq_{c_identifier(j)}", real=True) for j in names)
     fp, F = friction(list(names), dq, planar=False)
+    unique_identifiers([(s.name, f"link {s.name.rsplit('.', 1)[0]}" if "." in s.name else "gravity") for s in params]
+                       + [(s.name, f"joint {s.name.split('.', 1)[1]}" if "." in s.name else "friction") for s in fp])
+    if ignored:
+        notes.append(f"link{'s' * (len(ignored) > 1)} {', '.join(ignored)} of the fixed base: inertia ignored "
+                     "(it never enters the dynamics)")
     for j in chain_joints:
         dyn = j.dynamics
         defaults[f"Fc.{j.name}"] = float(getattr(dyn, "friction", None) or 0.0) if dyn is not None else 0.0
@@ -258,7 +273,8 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
             "chain": [{"joint": j.name, "type": j.type, "body": b.name,
                        "R": [[float(x) for x in row] for row in j.R], "p": [float(x) for x in j.p],
                        "axis": [float(x) for x in j.axis]} for j, b in zip(joints, bodies)],
-            "limits": {key: [_limit(j, key) for j in chain_joints] for key in ("effort", "velocity", "lower", "upper")}}
+            "limits": {key: [_limit(j, key) for j in chain_joints] for key in ("effort", "velocity", "lower", "upper")},
+            **({"notes": notes} if notes else {})}
     return replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..build import BuildError, generated_dir, manifest
+from ..build import BuildError, generated_dir, manifest, model_urdf
 from .derive_all import derive_cmd
 from .harness import CHECK_TOL, Modes, Skip, TimedC, codegen_c, interleaved, max_rel_err, not_measured, say, stats
 from .machine import version
@@ -59,12 +59,12 @@ def friction_index(entry: dict, chain: list[dict]) -> list[int]:
     return [names.index(w) for w in want]
 
 
-def urdf_path(model: dict) -> Path:
-    """The shipped URDF: ``model["urdf"]`` is relative to generated/ (e.g. ``ur5/ur5.urdf``)."""
-    path = generated_dir() / str(model["urdf"])
-    if not path.is_file():
-        raise Skip(f"the URDF {model['urdf']!r} of the manifest is not in {generated_dir()}")
-    return path
+def urdf_path(robot: str) -> Path:
+    """The shipped URDF copy of ``robot`` in generated/, checked against the manifest's sha256."""
+    try:
+        return model_urdf(robot)
+    except BuildError as e:
+        raise Skip(str(e)) from None
 
 
 def defaults(entry: dict, port: str) -> np.ndarray:
@@ -179,7 +179,7 @@ def bench_derive_robot(modes: Modes, robot: str, work: Path) -> dict:
     """Wall time of ``derive-all --urdf FILE --name ROBOT [--tip LINK] [--lock JOINT=VALUE ...]
     --controllers --out TMP``, tip and locked joints as the manifest records them."""
     model = model_entry(robot)
-    path = urdf_path(model)
+    path = urdf_path(robot)
     chain_flags = (["--tip", model["tip"]] if model.get("tip") else []) + \
         [a for joint, value in model.get("locked", {}).items() for a in ("--lock", f"{joint}={value!r}")]
     samples = []
