@@ -510,29 +510,25 @@ def sliding_bound(lam1, lam2, a, b) -> SlidingBound:
 # --------------------------------------------------------------------------- scenario
 
 
-def load_scenario(path: str | Path | None = None, overrides=()) -> dict:
-    """The scenario of SPEC §5 with a TOML file and ``key=value`` overrides (ftsmc.runtime.scenario)."""
+def load_scenario(path: str | Path | None = None, overrides=(), robot=None):
+    """``robot``'s scenario (default the paper's, SPEC §5) with a TOML file and ``key=value``
+    overrides (ftsmc.runtime.scenario): a typed Scenario."""
     from ftsmc.runtime import scenario
-    return scenario.load(path, list(overrides))
+    return scenario.load(path, list(overrides), robot=robot)
 
 
 BOUND_GAINS = ("lam1", "lam2", "a", "b", "kap1", "kap2", "nu1", "nu2")
 
 
-def scenario_gains(scenario: Mapping) -> tuple[dict[str, float], int]:
-    """The gains the bounds use (``[gains]``) and n = len(nominal.m), validated as numbers."""
-    gains = scenario.get("gains")
-    if not isinstance(gains, Mapping):
-        raise BoundError("scenario has no [gains] table")
+def scenario_gains(scenario) -> tuple[dict[str, float], int]:
+    """The gains the bounds use (the proposed law's) and n, the robot's number of joints."""
+    gains = scenario.controller_values("proposed")
     out = {}
     for name in BOUND_GAINS:
         if name not in gains:
             raise BoundError(f"scenario: gains.{name} missing")
         out[name] = _number(f"gains.{name}", gains[name])
-    m = scenario.get("nominal", {}).get("m") if isinstance(scenario.get("nominal"), Mapping) else None
-    if not isinstance(m, list) or not m:
-        raise BoundError("scenario: nominal.m must be a non-empty list (its length is n)")
-    return out, len(m)
+    return out, scenario.n
 
 
 # --------------------------------------------------------------------------- design

@@ -46,22 +46,43 @@ def _parse_arm(text: str) -> tuple[int, bool, bool]:
     return n, parts[1] == "pm", len(parts) == 3
 
 
-def validate_scenario(scen: dict, arms: list[tuple[RobotModel, bool]]) -> None:
-    """Refuse to generate for a design whose gains or nominal model violate a condition."""
+def _expand(section: dict) -> dict[str, float]:
+    """``m = [..]`` lists of a planar scenario table to ``m1, m2, ...`` names (SPEC §7)."""
+    out = {}
+    for key, value in section.items():
+        if isinstance(value, list):
+            out.update({f"{key}{i + 1}": v for i, v in enumerate(value)})
+        else:
+            out[key] = value
+    return out
+
+
+def validate_scenario(path, arms: list[tuple[RobotModel, bool]]) -> None:
+    """Refuse to generate for a design whose gains or nominal model violate a condition: the
+    scenario file at ``path`` (merged over default.toml) on every planar arm of its size. Read as
+    TOML data, so that derive-all runs where nothing is generated yet."""
     from ftsmc.runtime import scenario
+    from ftsmc.runtime import values
+    raw = scenario.merge(scenario.default_data(), scenario.read(path)) if path else scenario.default_data()
+    scenario.check_keys(raw)
+    for sec in ("nominal", "plant"):
+        for key, v in raw.get(sec, {}).items():
+            if isinstance(v, list):
+                values.vector(v, f"{sec}.{key}", len(v), 0.0, strict=key not in ("Fc", "Fv"))
+            else:
+                values.number(v, f"{sec}.{key}", 0.0)
+    nominal, plant = (_expand(raw.get(k, {})) for k in ("nominal", "plant"))
     for arm, with_ctrl in arms:
-        if not with_ctrl:
-            continue
-        if arm.source != "planar" or scenario.n_joints(scen) != arm.n:
+        if not with_ctrl or arm.source != "planar" or len(raw.get("nominal", {}).get("m", [])) != arm.n:
             continue
         for cid in CONTROLLER_IDS:
-            values = scenario.controller_values(scen, cid)
+            values = {**nominal, **raw["gains"], **raw.get("controllers", {}).get(cid, {}), "h": raw["h"]}
             check_all(positive(*arm.params), values)
             try:
                 check_all(controller(cid).conditions, values)
             except GainError as e:
                 raise GainError(f"controller {cid}: {e}") from None
-        check_all(positive(*arm.params), scenario.plant_values(scen))
+        check_all(positive(*arm.params), plant)
 
 
 def render_all(arms: list[tuple[RobotModel, bool]], progress=True) -> dict[str, bytes]:
@@ -232,7 +253,6 @@ def _main(ap, argv) -> int:
     if not args.check:
         check_writable(out)
     try:
-        from ftsmc.runtime import scenario
         arms = default_models() if not args.arm and not args.urdf else []
         for spec in args.arm or ():
             n, pm, ctrl = _parse_arm(spec)
@@ -243,7 +263,7 @@ def _main(ap, argv) -> int:
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise UsageError(f"model name {dup[0]} is given twice (use --name)")
-        validate_scenario(scenario.load(args.scenario), arms)
+        validate_scenario(args.scenario, arms)
         for arm, _ in arms[len(arms) - len(args.urdf or ()):] if not args.quiet else ():   # what --urdf files needed
             for note in arm.info.get("notes", ()):
                 print(f"derive-all: note: {arm.name}: {note}", file=sys.stderr)

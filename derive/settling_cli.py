@@ -62,7 +62,9 @@ def _parser() -> _Parser:
 
     d = sub.add_parser("design", parents=[common],
                        help="stage bounds and total for a scenario's gains (default: SPEC §5)")
-    d.add_argument("--scenario", metavar="FILE", help="TOML scenario merged over the default one")
+    d.add_argument("--robot", metavar="DIR|NAME", default=None,
+                   help="a robot folder made by ftsmc new, or a shipped robot (ur5, panda): its scenario's gains")
+    d.add_argument("--scenario", metavar="FILE", help="TOML scenario merged over the robot's (default: the paper's)")
     d.add_argument("--set", dest="assign", metavar="KEY=VALUE", action="append",
                    default=[], help="override one scenario field, e.g. gains.kap1=10 (repeatable)")
     d.add_argument("--rho-min", type=_finite, default=B.DEFAULT_RHO_MIN,
@@ -164,7 +166,7 @@ def _design_json(d: B.DesignBounds, proposals) -> dict:
     return out
 
 
-def observed_worst(sc: dict, n_random: int, seed: int = 0) -> dict:
+def observed_worst(sc, n_random: int, seed: int = 0) -> dict:
     """Worst settling time of the proposed closed loop over the scenario's cases and ``n_random``
     seeded initial states (q(0) = qd(0) + U(-1, 1), q'(0) = qd'(0) + U(-1, 1)); simulated in C."""
     if n_random < 0:
@@ -172,18 +174,17 @@ def observed_worst(sc: dict, n_random: int, seed: int = 0) -> dict:
     import numpy as np
     from ftsmc.runtime import metrics
     from ftsmc.runtime.simulate import simulate
+    from ftsmc.runtime.scenario import Case
     rng = np.random.default_rng(seed)
-    ref = sc["reference"]
-    q_ref = np.asarray(ref["offset"], float) + np.asarray(ref["cos"], float).sum(1)
-    dq_ref = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
-    cases = list(sc["cases"]) + [{"q0": list(q_ref + rng.uniform(-1, 1, q_ref.size)),
-                                  "dq0": list(dq_ref + rng.uniform(-1, 1, q_ref.size))} for _ in range(n_random)]
+    q_ref, dq_ref = sc.reference.at0()
+    cases = list(sc.cases) + [Case(tuple(q_ref + rng.uniform(-1, 1, q_ref.size)),
+                                   tuple(dq_ref + rng.uniform(-1, 1, q_ref.size))) for _ in range(n_random)]
     from ftsmc.runtime.simulate import controller_gains
-    run = dict(sc, cases=cases, log_every=1)
+    run = sc.replace(cases=tuple(cases), log_every=1)
     gains = controller_gains(sc, "proposed")
     worst, rho_min, ratio, reach = 0.0, np.inf, 0.0, 0.0
     for k in range(1, len(cases) + 1):
-        m = metrics.compute(simulate(run, "proposed", k), sc.get("settle_tol", 1e-3), gains)
+        m = metrics.compute(simulate(run, "proposed", k), sc.settle_tol, gains)
         ts = m["settling_time"]
         worst = float("inf") if None in ts else max(worst, *ts)
         rho_min = min([rho_min] + [v for v in m["min_rho"] if v is not None])
@@ -213,7 +214,7 @@ def _assumption(d: B.DesignBounds, gains: dict, observed: dict | None) -> dict:
 
 
 def _run_design(args) -> str:
-    sc = B.load_scenario(args.scenario, args.assign or [])
+    sc = B.load_scenario(args.scenario, args.assign or [], args.robot)
     gains, n = B.scenario_gains(sc)
     d = B.design(gains, n, args.rho_min, args.observer_bound, args.theta, args.mu)
     observed = observed_worst(sc, args.observed) if args.observed else None
@@ -240,7 +241,7 @@ def _run_design(args) -> str:
         return "\n".join(parts)
     lemma = "Lemma 2" if isinstance(d.reach, B.Lemma2Bound) else "Lemma 1"
     lines = [
-        f"Settling-time bounds, scenario {sc.get('name', '?')!r} (n = {n} joints)",
+        f"Settling-time bounds, scenario {sc.name!r} of {sc.robot.name} (n = {n} joints)",
         f"  reaching: kap1 = {r.kap1:g}, kap2 = {r.kap2:g}, nu1 = {r.nu1:g}, nu2 = {r.nu2:g}, "
         f"rho_min = {r.rho_min:g} (assumed lower bound of lam2 b |e2|^(b-1); reach bounds scale as 1/rho_min)",
         f"            -> {lemma} with alpha = {r.alpha:.6g}, beta = {r.beta:.6g}, "

@@ -4,8 +4,11 @@ from __future__ import annotations
 import importlib
 import sys
 
-# subcommand -> module in ftsmc.runtime providing register(subparsers) and run(args)
+# subcommand -> module providing register(subparsers) and run(args) (relative to ftsmc.runtime,
+# or absolute: a robot's folder is made at the package top, which may use derive/)
 _COMMANDS = {
+    "new": "ftsmc.folder",
+    "tune": "ftsmc.folder",
     "simulate": "experiments",
     "compare": "experiments",
     "export": "export",
@@ -20,10 +23,11 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
     modules = {}
     for name in dict.fromkeys(_COMMANDS.values()):
+        full = name if name.startswith("ftsmc.") else f"ftsmc.runtime.{name}"
         try:
-            modules[name] = importlib.import_module(f"ftsmc.runtime.{name}")
+            modules[name] = importlib.import_module(full)
         except ModuleNotFoundError as e:
-            if e.name != f"ftsmc.runtime.{name}":
+            if e.name != full:
                 raise
             continue
         modules[name].register(sub)

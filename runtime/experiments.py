@@ -15,7 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import files, metrics, scenario, verdicts
-from .build import manifest
+from .scenario import Scenario
 from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, controller_gains, log_bytes, simulate
 
 MARKER = ".ftsmc-run"             # lists the files a run wrote into --out (runtime.files)
@@ -28,8 +28,8 @@ def _add_common(p):
                    help="override one field, e.g. --set gains.kap1=10 (repeatable)")
     p.add_argument("--plant", default="generated", metavar="|".join(PLANTS),
                    help="true plant: generated (RK4 of the generated dynamics, default) or mujoco (URDF robots)")
-    p.add_argument("--robot", default=None, metavar="NAME",
-                   help="a generated URDF robot (ur5, panda): its default scenario runtime/scenarios/NAME.toml")
+    p.add_argument("--robot", default=None, metavar="DIR|NAME",
+                   help="a robot folder made by ftsmc new, or a shipped robot (ur5, panda); default the paper's arm")
     p.add_argument("--out", required=True, help="output folder (new, empty, or a previous run's)")
     p.add_argument("--force", action="store_true",
                    help="write into a non-empty folder that no run wrote (only the run's own files are replaced)")
@@ -48,25 +48,25 @@ def register(sub) -> None:
     p.set_defaults(run=run_compare)
 
 
-def _load(args) -> dict:
+def _load(args) -> Scenario:
     return scenario.load(args.scenario, args.set, robot=args.robot)
 
 
-def _full_rate(scen: dict) -> bool:
+def _full_rate(scen: Scenario) -> bool:
     return log_bytes(scen, 1) <= FULL_RATE_LOG_BYTES
 
 
-def _run(scen: dict, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
+def run(scen: Scenario, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
     """One run and its metrics; the returned trajectory is at the rate the metrics used."""
-    traj = simulate(dict(scen, log_every=1) if _full_rate(scen) else scen, controller, case, plant=plant)
-    m = metrics.compute(traj, scen.get("settle_tol", 1e-3), controller_gains(scen, controller))
-    m["joints"] = manifest()["models"][scen["model"]]["joints"]      # column j of q, tau, ...
+    traj = simulate(scen.replace(log_every=1) if _full_rate(scen) else scen, controller, case, plant=plant)
+    m = metrics.compute(traj, scen.settle_tol, controller_gains(scen, controller))
+    m["joints"] = scen.robot.joints      # column j of q, tau, ...
     return traj, m
 
 
-def _every(scen: dict) -> int:
-    """Decimation from the log of :func:`_run` to the scenario's log_every."""
-    return scen["log_every"] if _full_rate(scen) else 1
+def _every(scen: Scenario) -> int:
+    """Decimation from the log of :func:`run` to the scenario's log_every."""
+    return scen.log_every if _full_rate(scen) else 1
 
 
 def _decimate(traj: Trajectory, k: int) -> Trajectory:
@@ -106,15 +106,15 @@ def _figures(kind: str, *a) -> list[Path]:
 
 def run_simulate(args) -> int:
     scen = _load(args)
-    ncase = len(scen.get("cases", []))
+    ncase = len(scen.cases)
     cases = list(range(1, ncase + 1)) if args.case == "all" else [_case(args.case, ncase)]
     stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc simulate"})
     if not _full_rate(scen):
-        print(f"note: long run: metrics from every {scen['log_every']}-th sample (log_every)", flush=True)
+        print(f"note: long run: metrics from every {scen.log_every}-th sample (log_every)", flush=True)
     trajs, results = [], {}
     with stage:
         for case in tqdm(cases, desc=f"simulate {args.controller}", unit="run", disable=len(cases) == 1):
-            traj, m = _run(scen, args.controller, case, args.plant)
+            traj, m = run(scen, args.controller, case, args.plant)
             sub = "" if len(cases) == 1 else f"case{case}/"
             kept = _decimate(traj, _every(scen))
             write_csv(kept, stage.path(sub + "trajectory.csv"))
@@ -124,11 +124,10 @@ def run_simulate(args) -> int:
             trajs.append(kept)
             results[case] = m
         if not args.no_figures:
-            figs = _figures("single_run_figures", trajs[0], stage.root, scen.get("settle_tol", 1e-3),
-                            results[cases[0]])
+            figs = _figures("single_run_figures", trajs[0], stage.root, scen.settle_tol, results[cases[0]])
             if len(cases) > 1:
-                labels = [f"case {c}: q0={scen['cases'][c - 1]['q0']}, dq0={scen['cases'][c - 1]['dq0']}" for c in cases]
-                figs += _figures("cases_figures", trajs, stage.root, labels, scen.get("settle_tol", 1e-3),
+                labels = [f"case {c}: q0={list(scen.cases[c - 1].q0)}, dq0={list(scen.cases[c - 1].dq0)}" for c in cases]
+                figs += _figures("cases_figures", trajs, stage.root, labels, scen.settle_tol,
                                  [results[c] for c in cases])
             print(f"{len(figs)} figures in {stage.folder}")
         if len(cases) > 1:
@@ -146,14 +145,14 @@ def _case(text: str, ncase: int) -> int:
     return k
 
 
-def comparison(scen: dict, progress: bool = True, plant: str = "generated") -> tuple[dict, dict]:
+def comparison(scen: Scenario, progress: bool = True, plant: str = "generated") -> tuple[dict, dict]:
     """Every controller on every case: ({cid: {case: metrics}}, {cid: {case: Trajectory}})."""
-    ncase = len(scen["cases"])
+    ncase = len(scen.cases)
     runs = [(c, k) for c in CONTROLLER_IDS for k in range(1, ncase + 1)]
     table: dict = {c: {} for c in CONTROLLER_IDS}
     trajs: dict = {c: {} for c in CONTROLLER_IDS}
     for cid, case in tqdm(runs, desc="compare", unit="run", disable=not progress):
-        traj, m = _run(scen, cid, case, plant)
+        traj, m = run(scen, cid, case, plant)
         table[cid][case], trajs[cid][case] = m, _decimate(traj, _every(scen))
     return table, trajs
 
@@ -188,7 +187,7 @@ def joint_tables(table: dict, case: int, joints: list[str]) -> list[str]:
 
 def run_compare(args) -> int:
     scen = _load(args)
-    _case(str(args.case), len(scen.get("cases", [])))
+    _case(str(args.case), len(scen.cases))
     stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc compare"})
     with stage:
         table, trajs = comparison(scen, plant=args.plant)
@@ -198,7 +197,7 @@ def run_compare(args) -> int:
             w = csv.writer(f)
             w.writerow(header)
             w.writerows([[r[0]] + ["" if v is None else f"{v:.6g}" for v in r[1:]] for r in rows])
-        joints = manifest()["models"][scen["model"]]["joints"]
+        joints = scen.robot.joints
         if len(joints) <= 3:
             md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
             md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
@@ -218,10 +217,10 @@ def run_compare(args) -> int:
         print("\n" + claims, end="")
         if not args.no_figures:
             figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
-                            scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})
+                            scen.settle_tol, {c: table[c][args.case] for c in CONTROLLER_IDS})
             if len(joints) > 3:                     # one panel for all joints: norms over them
                 from .plots_robots import norm_figures
                 figs += norm_figures({c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
-                                     scen.get("settle_tol", 1e-3), scenario.tau_max(scen, len(joints)), joints)
+                                     scen.settle_tol, list(scen.tau_max), joints)
             print(f"{len(figs)} figures in {stage.folder}")
     return 0

@@ -19,11 +19,10 @@ import casadi as ca
 import numpy as np
 
 from . import files, scenario
-from .build import load_function, manifest, verified_source
 from .ccode import FLOAT_SUFFIX, generate, specialize_powers, work_sizes
-from .simulate import check_conditions
+from .problem import check_conditions, sines_eval
+from .robot import Robot
 
-MODEL = "arm2pm"          # the default scenario's model
 PRECISIONS = ("float", "double")
 BAKED_SUFFIX = "_baked"
 # hand-written files of the bundle: template name -> path in the bundle
@@ -40,27 +39,21 @@ def codegen(f: ca.Function, precision: str) -> tuple[str, str]:
 
 
 # --- manifest and parameters -----------------------------------------------------------------
-def controllers(man: dict | None = None, model: str = MODEL) -> list[str]:
-    man = man or manifest()
-    return list(man.get("models", {}).get(model, {}).get("controllers", []))
-
-
-def physical_names(man: dict, model: str) -> list[str]:
+def physical_names(robot: Robot) -> list[str]:
     """Parameters that must be > 0: every arm parameter of a planar arm; of a URDF robot (whose
     first moments and products of inertia may be any sign) the masses, diagonal inertias and g."""
-    arm = list(man["models"][model]["arm_params"])
-    if man["models"][model].get("source") == "urdf":
+    arm = robot.entries("dynamics_forward", "p_arm")
+    if robot.is_urdf:
         arm = [n for n in arm if n == "g" or n.rsplit(".", 1)[-1] in ("m", "Ixx", "Iyy", "Izz")]
     return arm + ["h"]
 
 
-def example_values(scen: dict, nq: int, precision: str) -> dict[str, str]:
+def example_values(scen: scenario.Scenario, precision: str) -> dict[str, str]:
     """example/main.c's constants: q0, dq0 of case 1 and the reference at t = 0."""
-    from .simulate import _sines, _sines_eval
-    qd = _sines_eval(*_sines(scen["reference"], nq, "reference"), nq, 0.0)
-    c = scen["cases"][0]
+    qd = sines_eval(*scen.reference.packed(), scen.n, 0.0)
+    c = scen.cases[0]
     vec = lambda v: ", ".join(_c_real(x, precision) for x in v)      # noqa: E731
-    return {"EXAMPLE_Q0": vec(c["q0"]), "EXAMPLE_DQ0": vec(c["dq0"]), "EXAMPLE_QD": vec(qd[0]),
+    return {"EXAMPLE_Q0": vec(c.q0), "EXAMPLE_DQ0": vec(c.dq0), "EXAMPLE_QD": vec(qd[0]),
             "EXAMPLE_DQD": vec(qd[1]), "EXAMPLE_DDQD": vec(qd[2])}
 
 
@@ -77,12 +70,12 @@ def param_vector(entry: dict, values: dict[str, float]) -> list[float]:
     return [float(values[n]) for n in names]
 
 
-def bake(entry: dict, p: list[float], precision: str) -> tuple[str, str, str]:
-    """Regenerate ``entry``'s function with input ``p`` replaced by constants (SX folds them).
+def bake(robot: Robot, kind: str, p: list[float], precision: str) -> tuple[str, str, str]:
+    """Regenerate ``robot``'s function ``kind`` with input ``p`` replaced by constants (SX folds them).
 
     Returns (symbol, C source, header). The baked function has the same inputs minus ``p``.
     """
-    f = load_function(entry["files"]["double"]["symbol"])
+    f = robot.casadi(kind)
     ins, args, names = [], [], []
     for i in range(f.n_in()):
         if f.name_in(i) == "p":
@@ -188,7 +181,7 @@ MARKER = ".ftsmc-bundle"
 def export_bundle(out: str | Path, controller: str = "proposed", precision: str = "float",
                   bake_params: bool = False, scenario_path: str | Path | None = None,
                   progress=None, overrides: list[str] = (), force: bool = False,
-                  require_limits: bool = False, robot: str | None = None) -> Path:
+                  require_limits: bool = False, robot=None) -> Path:
     """Write the bundle for ``controller`` into ``out``; returns the folder.
 
     ``out`` must be empty, missing, or a previous bundle (marker file ``.ftsmc-bundle``) unless
@@ -198,35 +191,32 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     decision on actuator limits. Raises ValueError (one line, naming the option) on bad input.
     """
     say = progress or (lambda msg: None)
-    man = manifest()
     if precision not in PRECISIONS:
         raise ValueError(f"--precision must be float or double (got {precision!r})")
     scen = scenario.load(scenario_path, overrides, robot=robot)
-    model = scen.get("model", MODEL)
-    with_ctrl = [m for m, e in man.get("models", {}).items() if e.get("controllers")]
-    if model not in with_ctrl:
-        raise ValueError(f"--scenario: model must be one with generated controllers ({', '.join(with_ctrl)}; "
-                         f"got {model!r})")
-    ids = controllers(man, model)
+    rob, model = scen.robot, scen.robot.name
+    origin = "generated" if rob.is_package else rob.root.name        # provenance, without machine paths
+    ids = rob.controllers
+    if not ids:
+        raise ValueError(f"--robot: model {model} has no generated controllers")
     if controller not in ids:
         raise ValueError(f"--controller must be one of {', '.join(ids)} (got {controller!r})")
     stage = files.Staged(out, MARKER, force, {"generator": "ftsmc export", "controller": controller,
                                               "precision": precision, "baked": bake_params, "model": model})
     out = stage.folder
-    if require_limits and "tau_max" not in scen.get("limits", {}):
+    if require_limits and not scen.limits_set:
         raise ValueError('limits.tau_max is not set: firmware needs actuator limits (N m per joint), e.g. '
                          '--set "limits.tau_max=[50.0, 50.0]" (inf: no limit on that joint)')
-    values = scenario.controller_values(scen, controller)
-    funcs = man["functions"]
-    step_e, init_e = funcs[f"{model}_{controller}_step"], funcs[f"{model}_{controller}_init"]
+    values = scen.controller_values(controller)
+    step_e, init_e = rob.function(f"{controller}_step"), rob.function(f"{controller}_init")
     p = param_vector(step_e, values)
     check_conditions(step_e, values)          # e.g. 1 < b < 2: refuse to export a broken design
-    physical = physical_names(man, model)
+    physical = physical_names(rob)
     for name in physical:
         if not values[name] > 0:
             raise ValueError(f"--scenario: nominal {name} must be > 0 (got {values[name]:g})")
     nq = port(step_e, "q")["shape"][0]
-    tau_max = scenario.tau_max(scen, nq)
+    tau_max = list(scen.tau_max)
     p_names = port(step_e, "p")["entries"]
     check_precision(p_names, p, precision)
     check_precision([f"limits.tau_max[{i}]" for i in range(nq)], tau_max, precision, "limit")
@@ -238,16 +228,16 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     for kind, e in (("step", step_e), ("init", init_e)):
         if bake_params:
             say(f"baking {e['files']['double']['symbol']} ({precision}) with CasADi ...")
-            sym, c, h = bake(e, p, precision)
+            sym, c, h = bake(rob, f"{controller}_{kind}", p, precision)
             bundle[f"src/{sym}.c"], bundle[f"src/{sym}.h"] = c, h
-            provenance.append(f"| `src/{sym}.c` | baked by `ftsmc export --bake` from `generated/{e['files']['casadi']['path']}` |")
+            provenance.append(f"| `src/{sym}.c` | baked by `ftsmc export --bake` from `{origin}/{e['files']['casadi']['path']}` |")
         else:
             f = e["files"][precision]
             sym = f["symbol"]
             for key in ("c", "h"):
-                bundle[f"src/{Path(f[key]).name}"] = verified_source(f, key)
+                bundle[f"src/{Path(f[key]).name}"] = rob.folder.source(f, key)
             h = bundle[f"src/{Path(f['h']).name}"]
-            provenance.append(f"| `src/{Path(f['c']).name}` | copied from `generated/{f['c']}` (sha256 {f['sha256']['c'][:16]}…) |")
+            provenance.append(f"| `src/{Path(f['c']).name}` | copied from `{origin}/{f['c']}` (sha256 {f['sha256']['c'][:16]}…) |")
         symbols[kind] = sym
         sizes[kind] = work_sizes(h, sym)
 
@@ -260,7 +250,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         "IS_FLOAT": int(precision == "float"), "BAKED": int(bake_params),
         "PARAMS_KIND": "baked" if bake_params else "runtime",
         "NQ": nq, "NX": len(x_names), "NX_ALLOC": max(1, len(x_names)), "NPARAMS": len(p_names),
-        "SCENARIO": scen.get("name", "default"),
+        "SCENARIO": scen.name,
         "PARAM_ENUM": _wrap([f"FTSMC_P_{c_name(n)} = {i}" for i, n in enumerate(p_names)], macro=False),
         "PARAM_NAMES": _wrap([f'"{n}"' for n in p_names]),
         "DEFAULT_PARAMS": _wrap([_c_real(v, precision) for v in p]),
@@ -272,7 +262,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         "TAU_MAX": tau_max_c,
         "INIT_PARAM_ARG": "" if bake_params else "\n    c->arg[2] = c->params;",
         "INIT_CHECKS": init_checks(step_e, physical, precision),
-        "CASADI": man.get("versions", {}).get("casadi", "?"),
+        "CASADI": rob.folder.manifest.get("versions", {}).get("casadi", "?"),
         "PARAMS_TABLE": "\n".join(f"| {i} | `{n}` | {v!r} |" for i, (n, v) in enumerate(zip(p_names, p))),
         "PROVENANCE": "\n".join(provenance),
         "BAKE_NOTE": ("Parameters are **baked in** (`--bake`): `ftsmc_init` ignores `params` (pass NULL "
@@ -284,7 +274,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     bundle["include/ftsmc.h"] = render(template("ftsmc.h.in"), vals)
     bundle["src/ftsmc.c"] = render(template("ftsmc.c.in"), vals)
     bundle["README.md"] = render(template("README.md.in"), vals)
-    bundle["example/main.c"] = render(template("main.c.in"), {**vals, **example_values(scen, nq, precision)})
+    bundle["example/main.c"] = render(template("main.c.in"), {**vals, **example_values(scen, precision)})
     for name, rel in _STATIC.items():
         bundle[rel] = template(name)
     with stage:
@@ -312,8 +302,8 @@ def register(subparsers) -> None:
     ap.add_argument("--controller", default="proposed", help="controller id (default proposed)")
     ap.add_argument("--precision", default="float", help="float (default; single-precision FPU) or double")
     ap.add_argument("--bake", action="store_true", help="fold the scenario's parameters into the code")
-    ap.add_argument("--robot", default=None, metavar="NAME",
-                    help="a generated URDF robot (ur5, panda): its default scenario runtime/scenarios/NAME.toml")
+    ap.add_argument("--robot", default=None, metavar="DIR|NAME",
+                    help="a robot folder made by ftsmc new, or a shipped robot (ur5, panda); default the paper's arm")
     ap.add_argument("--scenario", default=None, help="scenario TOML merged over the default (SPEC §5)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override one scenario field: gains, nominal parameters, h, limits "

@@ -17,9 +17,8 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .build import CFunction, function_entry, manifest, model_urdf
-from .robots import INERTIAL, bodies
-from .simulate import Problem, SimulationError, _k3_index, _sines_eval, initial_state
+from .problem import Problem, SimulationError, initial_state, k3_index, no_friction, sines_eval
+from .robot import INERTIAL, Robot
 
 INSTALL = "--plant mujoco needs MuJoCo: install ftsmc[mujoco] (pip install 'ftsmc[mujoco]')"
 
@@ -33,11 +32,11 @@ def require():
     return mujoco
 
 
-def urdf_text(model: str) -> str:
-    """The model's URDF for MuJoCo: no visual/collision/transmission elements, locked joints fixed,
+def urdf_text(robot: Robot) -> str:
+    """The robot's URDF for MuJoCo: no visual/collision/transmission elements, locked joints fixed,
     no mimic tags, and compiler options (fuse fixed links, keep the file's inertia)."""
-    entry = manifest()["models"][model]
-    root = ET.fromstring(model_urdf(model).read_text())
+    entry = robot.entry
+    root = ET.fromstring(robot.urdf().read_text())
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for el in link.findall(tag):
@@ -95,18 +94,18 @@ def _rot(q: np.ndarray) -> np.ndarray:
 
 
 class Plant:
-    """The compiled MuJoCo model of ``model`` with the true plant's parameters written in."""
+    """The compiled MuJoCo model of ``robot`` with the true plant's parameters written in."""
 
-    def __init__(self, model: str, p_plant: np.ndarray, h: float):
+    def __init__(self, robot: Robot, p_plant: np.ndarray, h: float):
         mujoco = require()
-        self.mujoco, entry = mujoco, manifest()["models"][model]
-        self.model = model
-        arm = entry["arm_params"]
+        self.mujoco, entry = mujoco, robot.entry
+        self.model = model = robot.name
+        arm = robot.entries("dynamics_forward", "p_arm")
         try:
-            m = mujoco.MjModel.from_xml_string(urdf_text(model))
+            m = mujoco.MjModel.from_xml_string(urdf_text(robot))
         except ValueError as e:
             raise ValueError(f"--plant mujoco: MuJoCo cannot load {entry['urdf']}: {e}") from None
-        self.bodies = bodies(model)
+        self.bodies = robot.bodies()
         self.body_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in self.bodies]
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in entry["joints"]]
         if min(self.body_ids + jids) < 0 or m.nv != entry["n"]:
@@ -139,28 +138,28 @@ class Plant:
         return out
 
 
-def run(prob: Problem) -> tuple[np.ndarray, dict]:
-    """The closed loop of SPEC §5 with MuJoCo as the plant; returns (log as simulate.run_c, plant entries)."""
+def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
+    """The closed loop of SPEC §5 with MuJoCo as the plant; returns (log as simulate.run_c, plant
+    entries). ``backend`` is the generated plant's option (the step is always the generated C)."""
     mujoco = require()
-    plant = Plant(prob.model, prob.p_plant, prob.h)
+    robot = prob.robot
+    plant = Plant(robot, prob.p_plant, prob.h)
     m, d = plant.m, plant.d
     nq, h = prob.nq, prob.h
-    step = CFunction(f"{prob.model}_{prob.controller}_step")
-    fwd = CFunction(f"{prob.model}_dynamics_forward")
-    fric = function_entry(f"{prob.model}_dynamics_forward")["inputs"][4]["entries"]
+    step = robot.cfunction(f"{prob.controller}_step")
+    fwd = robot.cfunction("dynamics_forward")
+    fric = robot.entries("dynamics_forward", "p_friction")
     pf = dict(zip(fric, prob.p_fric))
-    joints = manifest()["models"][prob.model]["joints"]
-    Fc = np.array([pf[f"Fc.{j}"] for j in joints])
-    Fv = np.array([pf[f"Fv.{j}"] for j in joints])
+    Fc = np.array([pf[f"Fc.{j}"] for j in robot.joints])
+    Fv = np.array([pf[f"Fv.{j}"] for j in robot.joints])
     vs = pf["vs"]
-    zero_f = np.zeros(len(prob.p_fric))
-    zero_f[nq] = 1.0
-    k3i = _k3_index(prob.model, prob.controller)
+    zero_f = no_friction(robot)
+    k3i = k3_index(prob)
     vadr, qadr = plant.vadr, plant.qadr
 
     def passive(model, data):          # at every RK4 stage: tau_d(t) - F(q') of that stage
         v = data.qvel[vadr]
-        data.qfrc_passive[vadr] += _sines_eval(*prob.dist, nq, data.time)[0] - (Fc * np.tanh(v / vs) + Fv * v)
+        data.qfrc_passive[vadr] += sines_eval(*prob.dist, nq, data.time)[0] - (Fc * np.tanh(v / vs) + Fv * v)
 
     d.qpos[qadr], d.qvel[vadr] = prob.q0, prob.dq0
     x = initial_state(prob)
@@ -172,7 +171,7 @@ def run(prob: Problem) -> tuple[np.ndarray, dict]:
             t = k * h
             d.time = t
             q, dq = d.qpos[qadr].copy(), d.qvel[vadr].copy()
-            qd, dqd, ddqd = _sines_eval(*prob.ref, nq, t)
+            qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
             tau, xn, s, dhat, tau_cmd = (np.ravel(v) for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
             if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
                 raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)

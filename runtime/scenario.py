@@ -1,26 +1,31 @@
-"""Scenarios: the TOML of SPEC §5, merged with user files and command-line overrides.
+"""Scenarios (SPEC §5, §11): a TOML file merged with user files and overrides, parsed ONCE into a
+typed :class:`Scenario` that simulate, compare, export, campaigns and tuning take.
 
-Plain data only (tomllib); values are looked up by the parameter names of SPEC §7.
+A scenario belongs to a robot (runtime.robot): its base file is the robot's scenario (the paper's
+arm: runtime/scenarios/default.toml; a folder made by ``ftsmc new``: DIR/scenario.toml), and its
+[nominal]/[plant] tables resolve to that model's parameter entries (runtime.params). Every key is
+known or refused with a "did you mean" (a mistyped gain must never be silently ignored).
 """
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
 import tomllib
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from . import robots
+import numpy as np
 
+from . import params
+from .robot import Robot, load as load_robot
+from .values import ScenarioError, number, table, unknown, vector
 
-class ScenarioError(ValueError):
-    """A scenario field is missing, malformed or out of range (the message names it)."""
+__all__ = ["Scenario", "Case", "Sines", "ScenarioError", "load", "parse", "read", "parse_value", "unknown",
+           "gain_names", "controller_ids", "MAX_STEPS"]
 
-
-# Every key a scenario may hold; anything else is an error with a "did you mean" (a mistyped gain
-# must never be silently ignored). Gain names and controller ids come from default.toml, which
-# lists every one; nominal/plant entries are checked against the model's manifest (simulate).
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
             "disturbance", "reference", "gains", "controllers", "cases")
 SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos", "chirp"),
@@ -29,22 +34,94 @@ CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
 
 
-def unknown(key: str, where: str, known) -> ScenarioError:
-    """The error for an unknown ``key`` (full name ``where``), suggesting the closest known one."""
-    import difflib
-    close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.6)
-    hint = f"; did you mean {close[0]!r}?" if close else f" (known: {', '.join(sorted(known))})"
-    return ScenarioError(f"unknown scenario key {where!r}{hint}")
+@dataclass(frozen=True)
+class Sines:
+    """Per joint i: offset_i + sum_j (sin_ij sin(phi_ij) + cos_ij cos(phi_ij)), phi_ij = freq_ij t
+    + chirp_i t^2 / 2 (chirp: disturbance only)."""
+
+    offset: tuple[float, ...]
+    freq: tuple[tuple[float, ...], ...]
+    sin: tuple[tuple[float, ...], ...]
+    cos: tuple[tuple[float, ...], ...]
+    chirp: tuple[float, ...]
+
+    def packed(self) -> tuple[int, np.ndarray]:
+        """(K, [offset (n), freq, sin, cos (n x K each, row-major), chirp (n)]) for the C loop."""
+        K = len(self.freq[0]) if self.freq else 0
+        return K, np.concatenate([np.asarray(self.offset, float)] + [np.asarray(p, float).reshape(-1)
+                                 for p in (self.freq, self.sin, self.cos)] + [np.asarray(self.chirp, float)])
+
+    def at0(self) -> tuple[np.ndarray, np.ndarray]:
+        """Value and velocity at t = 0."""
+        return (np.asarray(self.offset, float) + np.asarray(self.cos, float).sum(1),
+                (np.asarray(self.freq, float) * np.asarray(self.sin, float)).sum(1))
+
+
+@dataclass(frozen=True)
+class Case:
+    """One initial state: q(0), q'(0)."""
+
+    q0: tuple[float, ...]
+    dq0: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario of one robot (build with :func:`parse` or :func:`load`)."""
+
+    robot: Robot
+    name: str
+    h: float
+    horizon: float
+    log_every: int
+    settle_tol: float
+    cases: tuple[Case, ...]
+    reference: Sines
+    disturbance: Sines
+    tau_max: tuple[float, ...]          # +inf where a joint has no limit (SPEC §9)
+    limits_set: bool                    # [limits] tau_max given explicitly (firmware needs a decision)
+    gains: dict = field(compare=False)
+    controllers: dict = field(compare=False)
+    nominal: dict = field(compare=False)  # SPEC name -> value: what the controller knows
+    plant: dict = field(compare=False)    # SPEC name -> value: the true plant (arm and friction)
+    raw: dict = field(compare=False, repr=False)   # the TOML tree it was parsed from (campaigns change it)
+
+    @property
+    def n(self) -> int:
+        return self.robot.n
+
+    @property
+    def model(self) -> str:
+        return self.robot.name
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.horizon / self.h))
+
+    def controller_values(self, cid: str) -> dict[str, float]:
+        """Name -> value for controller ``cid``: nominal arm, [gains] merged with [controllers.cid], h."""
+        if cid not in self.controllers and cid != "proposed":
+            raise ScenarioError(f"controller {cid!r} has no [controllers.{cid}] table in the scenario")
+        values = dict(self.nominal)
+        values.update({k: float(v) for k, v in {**self.gains, **self.controllers.get(cid, {})}.items()})
+        values["h"] = float(self.h)
+        return values
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with typed fields changed (e.g. ``log_every=1``, ``horizon=...``, ``cases=...``)."""
+        out = dataclasses.replace(self, **changes)
+        _check_steps(out.h, out.horizon)
+        return out
+
+
+# ----------------------------------------------------------------------------------- known keys
+def default_path():
+    return resources.files("ftsmc.runtime") / "scenarios" / "default.toml"
 
 
 @functools.cache
 def _parsed_default() -> dict:
-    return tomllib.loads(default_path().read_text())
-
-
-def _default() -> dict:
-    """default.toml as a fresh dict (parsed once per process: campaigns validate every run)."""
-    return copy.deepcopy(_parsed_default())
+    return tomllib.loads(default_path().read_text())      # the known gain names and controller ids
 
 
 @functools.cache
@@ -59,7 +136,13 @@ def controller_ids() -> frozenset[str]:
     return frozenset(_parsed_default()["controllers"]) | {"proposed"}
 
 
-def _check_keys(scen: dict) -> None:
+def default_data() -> dict:
+    """default.toml as fresh TOML data (parsed once per process)."""
+    return copy.deepcopy(_parsed_default())
+
+
+def check_keys(scen: dict) -> None:
+    """Every key of the TOML data ``scen`` is known (else a ScenarioError with a "did you mean")."""
     for key in scen:
         if key not in TOP_KEYS:
             raise unknown(key, key, TOP_KEYS)
@@ -72,10 +155,10 @@ def _check_keys(scen: dict) -> None:
         if key not in gains:
             raise unknown(key, f"gains.{key}", gains)
     ids = controller_ids()
-    for cid, table in scen.get("controllers", {}).items() if isinstance(scen.get("controllers"), dict) else ():
+    for cid, tbl in scen.get("controllers", {}).items() if isinstance(scen.get("controllers"), dict) else ():
         if cid not in ids:
             raise unknown(cid, f"controllers.{cid}", ids)
-        for key in table if isinstance(table, dict) else ():
+        for key in tbl if isinstance(tbl, dict) else ():
             if key not in gains:
                 raise unknown(key, f"controllers.{cid}.{key}", gains)
     for k, case in enumerate(scen.get("cases", []) if isinstance(scen.get("cases"), list) else (), 1):
@@ -84,17 +167,24 @@ def _check_keys(scen: dict) -> None:
                 raise unknown(key, f"cases[{k}].{key}", CASE_KEYS)
 
 
-def default_path():
-    return resources.files("ftsmc.runtime") / "scenarios" / "default.toml"
+# ----------------------------------------------------------------------------------- reading
+def read(path) -> dict:
+    """A TOML file as a dict; a missing, unreadable or invalid file is one line naming it."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {path} does not exist") from None
+    except (IsADirectoryError, NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"scenario file {path} cannot be read ({type(e).__name__})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
 
 
-def _merge(base: dict, over: dict, where: str = "") -> dict:
+def merge(base: dict, over: dict) -> dict:
+    """``over`` merged into a copy of ``base`` (tables recursively, everything else replaced)."""
     out = copy.deepcopy(base)
     for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v, f"{where}{k}.")
-        else:
-            out[k] = copy.deepcopy(v)
+        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
     return out
 
 
@@ -106,20 +196,8 @@ def parse_value(text: str):
         return text
 
 
-def load(path: str | Path | None = None, overrides: list[str] = (), robot: str | None = None) -> dict:
-    """The default scenario (``robot``'s, runtime/scenarios/<robot>.toml, if given), merged with
-    the file at ``path`` and ``key.sub=value`` overrides."""
-    scen = _default() if robot is None else tomllib.loads(robots.scenario_path(robot).read_text())
-    if path is not None:
-        try:
-            user = tomllib.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise ScenarioError(f"scenario file {path} does not exist") from None
-        except (IsADirectoryError, NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
-            raise ScenarioError(f"scenario file {path} cannot be read ({type(e).__name__})") from None
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
-        scen = _merge(scen, user)
+def apply_overrides(scen: dict, overrides) -> dict:
+    """``key.sub=value`` overrides applied to ``scen`` in place (values read as TOML)."""
     for item in overrides:
         key, sep, value = item.partition("=")
         if not sep or not key:
@@ -131,145 +209,67 @@ def load(path: str | Path | None = None, overrides: list[str] = (), robot: str |
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {key}: {part} is not a table")
         node[leaf] = parse_value(value.strip())
-    validate(scen)
     return scen
 
 
-def _number(value, where: str, low: float | None = None, strict: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} must be a number (got {value!r})")
-    if not math.isfinite(value):
-        raise ScenarioError(f"{where} must be finite (got {value})")
-    if low is not None and (value <= low if strict else value < low):
-        raise ScenarioError(f"{where} must be {'>' if strict else '>='} {low:g} (got {value:g})")
-    return float(value)
+def base(robot: Robot) -> dict:
+    """The robot's own scenario file as a fresh dict (each file parsed once per version of it:
+    campaigns and tuning parse scenarios often)."""
+    if robot.scenario_file is None:
+        raise ScenarioError(f"robot {robot.name} has no scenario (make its folder with ftsmc new)")
+    path = Path(str(robot.scenario_file))
+    try:
+        st = path.stat()
+    except OSError:
+        return read(path)                         # the one-line error
+    return copy.deepcopy(_read_cached(str(path), st.st_mtime_ns, st.st_size))
 
 
-def _table(scen: dict, key: str) -> dict:
-    if not isinstance(scen.get(key), dict):
-        raise ScenarioError(f"[{key}] must be a table")
-    return scen[key]
+@functools.lru_cache(maxsize=16)
+def _read_cached(path: str, mtime_ns: int, size: int) -> dict:
+    return read(path)
 
 
-def _vector(value, where: str, n: int, low: float | None = None, strict: bool = True) -> list[float]:
-    if not isinstance(value, list) or len(value) != n:
-        raise ScenarioError(f"{where} must be a list of {n} numbers (got {value!r})")
-    return [_number(v, f"{where}[{i}]", low, strict) for i, v in enumerate(value)]
+def load(path=None, overrides=(), robot=None) -> Scenario:
+    """``robot``'s scenario (a Robot, a folder or a name; default the paper's arm), merged with
+    the file at ``path`` and ``key.sub=value`` overrides, parsed."""
+    robot = load_robot(robot)
+    raw = base(robot)
+    if path is not None:
+        raw = merge(raw, read(path))
+    return parse(apply_overrides(raw, overrides), robot)
 
 
-def _planar_arm(nominal: dict, plant: dict) -> None:
-    """[nominal] and [plant] of a planar arm: lists of n per-link values, scalars g and vs."""
-    if not isinstance(nominal.get("m"), list) or not nominal["m"]:
-        raise ScenarioError("nominal.m must be a non-empty list of masses")
-    n = len(nominal["m"])
-    for name, section in (("nominal", nominal), ("plant", plant)):
-        for key, value in section.items():
-            if isinstance(value, list):
-                strict = key not in ("Fc", "Fv")                 # friction may be zero
-                _vector(value, f"{name}.{key}", n, 0.0, strict)
-            else:
-                _number(value, f"{name}.{key}", 0.0)
-
-
-def validate(scen: dict) -> None:
-    """Known keys, types, shapes and signs of every field, each error naming the field and the
-    condition. (Gain conditions such as 1 < b < 2 are checked per controller from the manifest.)"""
-    _check_keys(scen)
-    for key in ("h", "horizon", "settle_tol"):
-        _number(scen.get(key), key, 0.0)
-    if scen["horizon"] / scen["h"] > MAX_STEPS:
-        raise ScenarioError(f"horizon / h = {scen['horizon'] / scen['h']:.3g} samples exceeds the limit of "
+# ----------------------------------------------------------------------------------- parsing
+def _check_steps(h: float, horizon: float) -> None:
+    if horizon / h > MAX_STEPS:
+        raise ScenarioError(f"horizon / h = {horizon / h:.3g} samples exceeds the limit of "
                             f"{MAX_STEPS:.0e} (scenario.MAX_STEPS); shorten horizon or raise h")
-    if isinstance(scen.get("log_every"), bool) or not isinstance(scen.get("log_every"), int) or scen["log_every"] < 1:
-        raise ScenarioError(f"log_every must be an integer >= 1 (got {scen.get('log_every')!r})")
-    nominal, plant = _table(scen, "nominal"), _table(scen, "plant")
-    if robots.is_urdf(scen.get("model")):                    # per-body factors (runtime.robots)
-        robots.validate(scen, scen["model"], ScenarioError)
-    else:
-        _planar_arm(nominal, plant)
-    n = n_joints(scen)
-    for key, value in _table(scen, "gains").items():
-        _number(value, f"gains.{key}")
-    for cid, table in scen.get("controllers", {}).items():
-        if not isinstance(table, dict):
-            raise ScenarioError(f"[controllers.{cid}] must be a table")
-        for key, value in table.items():
-            _number(value, f"controllers.{cid}.{key}")
-    for key in ("reference", "disturbance"):
-        section = _table(scen, key)
-        _vector(section.get("offset"), f"{key}.offset", n)
-        for part in ("freq", "sin", "cos"):
-            rows = section.get(part)
-            if not isinstance(rows, list) or len(rows) != n or not all(isinstance(r, list) for r in rows):
-                raise ScenarioError(f"{key}.{part} must be a list of {n} lists (one per joint)")
-            width = len(rows[0])
-            for i, r in enumerate(rows):
-                _vector(r, f"{key}.{part}[{i}]", width)
-    if "chirp" in scen["disturbance"]:                # frequency growth (rad/s^2) per joint
-        _vector(scen["disturbance"]["chirp"], "disturbance.chirp", n)
-    limits = scen.get("limits", {})
-    if not isinstance(limits, dict):
-        raise ScenarioError("[limits] must be a table")
-    if "tau_max" in limits:
-        tau_max(scen, n)
-    cases = scen.get("cases")
-    if not isinstance(cases, list) or not cases:
-        raise ScenarioError("cases must be a non-empty list of [[cases]] tables")
-    for k, case in enumerate(cases, 1):
-        if not isinstance(case, dict):
-            raise ScenarioError(f"cases[{k}] must be a table with q0 and dq0")
-        _vector(case.get("q0"), f"cases[{k}].q0", n)
-        _vector(case.get("dq0"), f"cases[{k}].dq0", n)
+    if round(horizon / h) < 2:
+        raise ScenarioError(f"horizon = {horizon:g} s is shorter than two samples of h = {h:g} s; "
+                            "raise horizon or lower h")
 
 
-def _arm_values(section: dict, where: str) -> dict[str, float]:
-    """``m = [..]`` lists to ``m1, m2, ...`` names (SPEC §7)."""
-    out: dict[str, float] = {}
-    for key, value in section.items():
-        if isinstance(value, list):
-            for i, v in enumerate(value):
-                if not isinstance(v, (int, float)):
-                    raise ScenarioError(f"{where}.{key}[{i}] must be a number (got {v!r})")
-                out[f"{key}{i + 1}"] = float(v)
-        elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            out[key] = float(value)
-    return out
+def _sines(section: dict, key: str, n: int) -> Sines:
+    off = vector(section.get("offset"), f"{key}.offset", n)
+    rows = {}
+    for part in ("freq", "sin", "cos"):
+        r = section.get(part)
+        if not isinstance(r, list) or len(r) != n or not all(isinstance(x, list) for x in r):
+            raise ScenarioError(f"{key}.{part} must be a list of {n} lists (one per joint)")
+        rows[part] = r
+    width = len(rows["freq"][0])
+    for part, r in rows.items():
+        for i, x in enumerate(r):
+            rows[part][i] = vector(x, f"{key}.{part}[{i}]", width)
+    chirp = vector(section["chirp"], f"{key}.chirp", n) if "chirp" in section else [0.0] * n
+    return Sines(tuple(off), *(tuple(map(tuple, rows[p])) for p in ("freq", "sin", "cos")), tuple(chirp))
 
 
-def n_joints(scen: dict) -> int:
-    """Joints of the scenario's model: the manifest's n for a URDF robot, else len(nominal.m)."""
-    if robots.is_urdf(scen.get("model")):
-        return robots.manifest()["models"][scen["model"]]["n"]
-    return len(scen["nominal"]["m"])
-
-
-def controller_values(scen: dict, cid: str) -> dict[str, float]:
-    """Name -> value for controller ``cid``: nominal arm, [gains] merged with [controllers.cid], h."""
-    if cid not in scen.get("controllers", {}) and cid != "proposed":
-        raise ScenarioError(f"controller {cid!r} has no [controllers.{cid}] table in the scenario")
-    gains = {**scen["gains"], **scen.get("controllers", {}).get(cid, {})}
-    if robots.is_urdf(scen.get("model")):
-        values = robots.values(scen, "nominal", scen["model"])
-    else:
-        values = _arm_values(scen["nominal"], "nominal")
-    values.update({k: float(v) for k, v in gains.items()})
-    values["h"] = float(scen["h"])
-    return values
-
-
-def plant_values(scen: dict) -> dict[str, float]:
-    """Name -> value of the true plant: arm and friction parameters."""
-    if robots.is_urdf(scen.get("model")):
-        return robots.values(scen, "plant", scen["model"])
-    return _arm_values(scen["plant"], "plant")
-
-
-def tau_max(scen: dict, n: int) -> list[float]:
-    """Actuator limits ``limits.tau_max`` (SPEC §9), one per joint, each > 0; ``inf`` (TOML) or an
-    absent key means no limit on that joint (IEEE: min(max(tau, -inf), inf) = tau exactly)."""
-    value = scen.get("limits", {}).get("tau_max")
+def _tau_max(raw: dict, n: int) -> tuple[float, ...]:
+    value = raw.get("limits", {}).get("tau_max")
     if value is None:
-        return [math.inf] * n
+        return (math.inf,) * n
     if not isinstance(value, list) or len(value) != n:
         raise ScenarioError(f"limits.tau_max must be a list of {n} numbers (got {value!r})")
     out = []
@@ -280,4 +280,51 @@ def tau_max(scen: dict, n: int) -> list[float]:
         if math.isnan(v) or not v > 0:
             raise ScenarioError(f"{where} must be > 0 (inf: no limit; got {v})")
         out.append(float(v))
-    return out
+    return tuple(out)
+
+
+def parse(raw: dict, robot=None) -> Scenario:
+    """Validate ``raw`` (known keys, types, shapes, signs; each error naming the field) and build
+    the Scenario of ``robot``. Gain conditions such as 1 < b < 2 are the manifest's, checked per
+    controller when a run is set up."""
+    robot = load_robot(robot)
+    raw = copy.deepcopy(raw)
+    check_keys(raw)
+    model = raw.get("model", robot.name)
+    if model != robot.name:
+        raise ScenarioError(f"model = {model!r} but the robot is {robot.name} (a scenario belongs to one robot)")
+    h, horizon, tol = (number(raw.get(k), k, 0.0) for k in ("h", "horizon", "settle_tol"))
+    _check_steps(h, horizon)
+    log_every = raw.get("log_every")
+    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+        raise ScenarioError(f"log_every must be an integer >= 1 (got {log_every!r})")
+    n = robot.n
+    nominal, plant = params.resolve(robot, raw, "nominal"), params.resolve(robot, raw, "plant")
+    gains = table(raw, "gains")
+    for key, value in gains.items():
+        number(value, f"gains.{key}")
+    controllers = raw.get("controllers", {})
+    if not isinstance(controllers, dict):
+        raise ScenarioError("[controllers] must be a table")
+    for cid, tbl in controllers.items():
+        if not isinstance(tbl, dict):
+            raise ScenarioError(f"[controllers.{cid}] must be a table")
+        for key, value in tbl.items():
+            number(value, f"controllers.{cid}.{key}")
+    reference = _sines(table(raw, "reference"), "reference", n)
+    disturbance = _sines(table(raw, "disturbance"), "disturbance", n)
+    limits = raw.get("limits", {})
+    if not isinstance(limits, dict):
+        raise ScenarioError("[limits] must be a table")
+    cases = raw.get("cases")
+    if not isinstance(cases, list) or not cases:
+        raise ScenarioError("cases must be a non-empty list of [[cases]] tables")
+    typed = []
+    for k, case in enumerate(cases, 1):
+        if not isinstance(case, dict):
+            raise ScenarioError(f"cases[{k}] must be a table with q0 and dq0")
+        typed.append(Case(tuple(vector(case.get("q0"), f"cases[{k}].q0", n)),
+                          tuple(vector(case.get("dq0"), f"cases[{k}].dq0", n))))
+    return Scenario(robot, str(raw.get("name", robot.name)), h, horizon, log_every, tol, tuple(typed),
+                    reference, disturbance, _tau_max(raw, n), "tau_max" in limits, dict(gains),
+                    {c: dict(t) for c, t in controllers.items()}, nominal, plant, raw)

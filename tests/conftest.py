@@ -44,8 +44,8 @@ def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
     """Seeded inputs for a manifest entry: joint values in [-1.5, 1.5], parameters near valid defaults."""
     scen = scenario.load()
     cid = entry.get("controller")
-    defaults = scenario.controller_values(scen, cid) if cid else {}
-    defaults.update(scenario.plant_values(scen) if not cid else {})
+    defaults = scen.controller_values(cid) if cid else {}
+    defaults.update(scen.plant if not cid else {})
     out = []
     for port in entry["inputs"]:
         size = port["shape"][0] * port["shape"][1]
@@ -100,7 +100,9 @@ def sig(x, r):
 def numpy_closed_loop(scen, case=1, amp=1.0, chirp=0.0):
     """SPEC §5 with the proposed controller, written from the spec alone (closed-form 2-link arm);
     with ``limits.tau_max`` the applied torque is clipped and drives observer and plant (§9).
-    tau_d is SPEC §5's times ``amp``, every phase w t + chirp t^2 / 2; rows: t, q, tau, s, D, D_hat, k3."""
+    tau_d is SPEC §5's times ``amp``, every phase w t + chirp t^2 / 2; rows: t, q, tau, s, D, D_hat, k3.
+    Reads the scenario's TOML data (``scen.raw``), not its parsed values."""
+    scen = getattr(scen, "raw", scen)
     tau_max = np.array(scen.get("limits", {}).get("tau_max", [np.inf, np.inf]), float)
     g = scen["gains"]
     h, n_steps = scen["h"], int(round(scen["horizon"] / scen["h"]))

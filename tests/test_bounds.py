@@ -285,17 +285,14 @@ def test_design_total_is_the_sum_and_observer_is_optional():
     assert isinstance(d3.reach, bounds.Lemma2Bound) and d3.reach.T_least < d3.reach.T_classical
 
 
-def test_scenario_file_is_merged_over_the_default(tmp_path):
+def test_scenario_file_is_merged_over_the_robots(tmp_path):
+    """A file's gains over the robot's scenario; n is the robot's (a scenario belongs to one robot)."""
     f = tmp_path / "s.toml"
-    three = "[1.0, 1.0, 1.0]"
-    rows = "[[1.0], [1.0], [1.0]]"
-    f.write_text(f"cases = [{{q0 = {three}, dq0 = {three}}}]\n[gains]\nkap1 = 16.0\n"
-                 f"[nominal]\nm = {three}\nl = {three}\n"
-                 f"[plant]\nm = {three}\nl = {three}\nFc = {three}\nFv = {three}\n"
-                 + "".join(f"[{k}]\noffset = {three}\nfreq = {rows}\nsin = {rows}\ncos = {rows}\n"
-                           for k in ("reference", "disturbance")))
+    f.write_text("[gains]\nkap1 = 16.0\n")
     gains, n = bounds.scenario_gains(bounds.load_scenario(f))
-    assert n == 3 and gains["kap1"] == 16.0 and gains["kap2"] == 4.0 and gains["lam2"] == 0.25
+    assert n == 2 and gains["kap1"] == 16.0 and gains["kap2"] == 4.0 and gains["lam2"] == 0.25
+    gains, n = bounds.scenario_gains(bounds.load_scenario(f, robot="ur5"))
+    assert n == 6 and gains["kap1"] == 16.0 and gains["nu1"] == 0.5          # ur5's scenario: nu1 = 0.5
 
 
 def test_target_inverse():
@@ -468,5 +465,5 @@ def test_observed_runs_checked_against_what_the_bound_assumes():
     assert tr.t[reach[0]] > out["reach"]["least"]                     # longer than the time bound...
     resc = [np.trapezoid(rho[:i + 1, j], tr.t[:i + 1]) for j, i in enumerate(reach)]
     assert max(resc) <= a["T_star_rescaled"]                          # ...but within it in rescaled time
-    m = metrics.compute(tr, gains=scenario.controller_values(sc, "proposed"))
+    m = metrics.compute(tr, gains=sc.controller_values("proposed"))
     np.testing.assert_allclose(m["reach_rescaled"], resc, rtol=1e-6)

@@ -144,7 +144,7 @@ def test_builtin_campaigns_load_and_resolve():
         camp = spec.load(name)
         sizes[name] = camp.n_runs
         scen, inputs = camp.scenario_for(camp.n_runs - 1)
-        assert scen["cases"][0]["q0"] and inputs
+        assert scen.cases[0].q0 and inputs
     assert sizes["montecarlo"] >= 1000
     c = spec.load("scaling")
     assert min(c.grid[0][1]) == 0.1 and max(c.grid[0][1]) == 10.0 and len(c.controllers) == 7
@@ -153,12 +153,12 @@ def test_builtin_campaigns_load_and_resolve():
 def test_dimension_semantics(small):
     camp = spec.load(small)
     scen, inp = camp.scenario_for(0)
-    assert scen["plant"]["m"][0] == pytest.approx(inp["ratio.m1"] * camp.base["nominal"]["m"][0])
-    assert scen["plant"]["Fc"] == [inp["plant.Fc"]] * 2
-    assert scen["disturbance"]["sin"][0][0] == pytest.approx(0.5 * inp["dist.amp"])
+    assert scen.plant["m1"] == pytest.approx(inp["ratio.m1"] * camp.base["nominal"]["m"][0])
+    assert scen.raw["plant"]["Fc"] == [inp["plant.Fc"]] * 2
+    assert scen.disturbance.sin[0][0] == pytest.approx(0.5 * inp["dist.amp"])
     base = spec.load("pareto")
     s, _ = base.scenario_for(0)                                   # scale.reaching = 0.25
-    assert s["gains"]["kap1"] == 2.0 and s["controllers"]["nftsmc"]["kw"] == 1.5 and s["controllers"]["nftsmc"]["ks"] == 2.0
+    assert s.gains["kap1"] == 2.0 and s.controllers["nftsmc"]["kw"] == 1.5 and s.controllers["nftsmc"]["ks"] == 2.0
 
 
 def test_reach_least_time_matches_the_bound_calculator():
@@ -220,7 +220,7 @@ def _cli(*args):
     ('[sample]\nc = {uniform = [0, 1]}', ["--samples", "x"], "invalid int value"),
     ('[set]\nhorizon = -1.0', [], "horizon must be > 0"),
     ('figures = ["ecfd"]', [], "figures: unknown kind 'ecfd'"),
-    ('robot = "ur6"', [], "robot must be a generated model, one of arm2pm"),
+    ('robot = "ur6"', [], "robot must be a robot folder (made by ftsmc new) or one of panda, ur5 (got 'ur6')"),
     ('figures = ["pareto"]', [], "has none"),
 ])
 def test_cli_errors_one_line_exit_2(tmp_path, body, args, needle):
@@ -293,19 +293,19 @@ def test_robot_campaign_rows_equal_simulate_of_the_robot_scenario(tmp_path):
     f = tmp_path / "r.toml"
     f.write_text(ROBOT)
     camp = spec.load(f)
-    assert camp.base["model"] == "ur5" and camp.n_joints == 6
+    assert camp.robot.name == camp.base["model"] == "ur5" and camp.n_joints == 6
     rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
     assert len(rows) == 2 and not rows.diverged.any()
     for _, row in rows.iterrows():
         q0 = [row[f"q0.{j}"] for j in range(1, 7)]
         sc = scenario.load(robot="ur5", overrides=[
             "horizon=0.2", "log_every=1", f"plant.scale.forearm_link={row['ratio.forearm_link']!r}"])
-        sc["cases"] = [{"q0": q0, "dq0": [row[f"dq0.{j}"] for j in range(1, 7)]}]
-        qd0 = np.asarray(sc["reference"]["offset"]) + np.asarray(sc["reference"]["cos"]).sum(1)
+        sc = sc.replace(cases=(scenario.Case(tuple(q0), tuple(row[f"dq0.{j}"] for j in range(1, 7))),))
+        qd0 = np.asarray(sc.reference.offset) + np.asarray(sc.reference.cos).sum(1)
         d = np.array([row[f"d.{j}"] for j in range(1, 7)])
         np.testing.assert_allclose(q0, qd0 + row["c"] * d, rtol=0, atol=1e-15)
-        m = metrics.compute(simulate(sc, "proposed", 1), sc["settle_tol"], controller_gains(sc, "proposed"),
-                            scenario.tau_max(sc, 6))
+        m = metrics.compute(simulate(sc, "proposed", 1), sc.settle_tol, controller_gains(sc, "proposed"),
+                            list(sc.tau_max))
         for j in range(6):
             for k in ("IAE", "peak_tau", "observer_rms"):
                 assert row[f"{k}.{j + 1}"] == m[k][j]

@@ -86,7 +86,7 @@ def test_observer_uses_nominal_forward_dynamics_of_the_applied_torque():
 
 
 def _values(cid, entry):
-    vals = scenario.controller_values(scenario.load(), cid)
+    vals = scenario.load().controller_values(cid)
     return np.array([vals[n] for n in entry["inputs"][6]["entries"]])
 
 

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from ftsmc.runtime import build, cli, export
+from ftsmc.runtime import build, cli, export, scenario
 from ftsmc.runtime.bench import firmware as fb
 
 N_SAMPLES = 400     # 0.08 s of case 1: the transient, where the observer and surface work hardest
@@ -98,8 +98,8 @@ def test_export_layout_order_and_determinism(tmp_path):
     for rel in ("include/ftsmc.h", "src/ftsmc.c", "src/arm2pm_ndo_step.c", "src/arm2pm_ndo_init.c",
                 "example/main.c", "Makefile", "README.md", "board/mps2.ld"):
         assert (a / rel).is_file(), rel
-    entry = export.manifest()["functions"]["arm2pm_ndo_step"]
-    names = export.port(entry, "p")["entries"]
+    entry = scenario.load().robot.function("ndo_step")
+    names = scenario.load().robot.entries("ndo_step", "p")
     header = (a / "include" / "ftsmc.h").read_text()
     assert f"#define FTSMC_NPARAMS {len(names)}" in header
     enum = [f"FTSMC_P_{n} = {i}" for i, n in enumerate(names)]
@@ -161,7 +161,7 @@ def test_nonfinite_input_is_refused(target, host_out, arm_build):
 def test_all_controllers_build_warning_free(tmp_path):
     """Every controller, both precisions, runtime and baked: gcc and arm-none-eabi-gcc -Werror."""
     _need(arm=True)
-    for cid in export.controllers():
+    for cid in scenario.load().robot.controllers:
         for precision in export.PRECISIONS:
             for baked in (False, True):
                 b = export.export_bundle(tmp_path / f"{cid}_{precision}_{int(baked)}", cid, precision, baked)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ftsmc.runtime import export
+from ftsmc.runtime.robot import load as load_robot
 
 LIMIT = (40.0, 25.0)
 N = 20000                 # samples per build (~1 s each under the sanitizers)
@@ -147,7 +148,7 @@ def test_exported_step_survives_hostile_inputs_under_sanitizers(tmp_path, precis
     assert np.array_equal(x[kept], prev[kept])                              # state unchanged when refused
     reset = np.nonzero(rc == 5)[0]                                          # restarted as ftsmc_init does
     dq = samples.reshape(N, 5, 2)[:, 1].astype(float)
-    k3_0 = dict(zip(export.port(export.manifest()["functions"]["arm2pm_proposed_step"], "p")["entries"],
+    k3_0 = dict(zip(load_robot().entries("proposed_step", "p"),
                     np.fromfile(b / "p.bin", dtype=samples.dtype).astype(float)))["k3"]
     for i in reset:
         np.testing.assert_array_equal(x[i], np.concatenate([dq[i], [0, 0], [k3_0, k3_0], [0, 0]]))
@@ -166,7 +167,7 @@ def test_exported_step_survives_hostile_inputs_under_sanitizers(tmp_path, precis
 def test_init_returns_distinct_status_codes(tmp_path):
     _need_gcc()
     b, exe = _build(tmp_path, "float", False)
-    names = export.port(export.manifest()["functions"]["arm2pm_proposed_step"], "p")["entries"]
+    names = load_robot().entries("proposed_step", "p")
     ix = names.index
     cases = [("ok", "p", 0, 1.0, (0, -1, 0)),
              ("dq0 = inf", "d", 0, float("inf"), (1, -1, 4)), ("q0 = nan", "q", 0, float("nan"), (1, -1, 4)),

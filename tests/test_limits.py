@@ -9,7 +9,7 @@ from ftsmc.runtime.build import CFunction, function_entry
 
 
 def _p(cid):
-    vals = scenario.controller_values(scenario.load(), cid)
+    vals = scenario.load().controller_values(cid)
     return np.array([vals[n] for n in function_entry(f"arm2pm_{cid}_step")["inputs"][6]["entries"]])
 
 
@@ -43,7 +43,7 @@ def test_infinite_limit_is_exactly_no_limit():
     step = CFunction("arm2pm_proposed_step")
     prob = simulate.problem(scenario.load(), "proposed", 2)
     x = simulate.initial_state(prob)
-    qd, dqd, ddqd = simulate._sines_eval(*prob.ref, 2, 0.0)
+    qd, dqd, ddqd = simulate.sines_eval(*prob.ref, 2, 0.0)
     tau, x_next, _, _, cmd = step(prob.q0, prob.dq0, qd, dqd, ddqd * 1e3, x, prob.p_ctrl, [np.inf, np.inf])
     np.testing.assert_array_equal(tau, cmd)
     assert np.all(np.abs(cmd) > 300)
@@ -56,7 +56,7 @@ def _stuck_encoder(lim, seconds):
     x, q, dq = simulate.initial_state(prob), prob.q0.copy(), np.zeros(2)
     taus, xs = [], []
     for k in range(int(round(seconds / prob.h))):
-        qd, dqd, ddqd = simulate._sines_eval(*prob.ref, 2, k * prob.h)
+        qd, dqd, ddqd = simulate.sines_eval(*prob.ref, 2, k * prob.h)
         tau, x, _, _, _ = (v.ravel() for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, lim))
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(x))):
             return np.array(taus), np.array(xs), k * prob.h
@@ -93,5 +93,5 @@ def test_bad_limits_are_refused(value, needle):
 
 
 def test_limits_default_to_none_and_accept_inf_per_joint():
-    assert scenario.tau_max(scenario.load(), 2) == [np.inf, np.inf]
-    assert scenario.tau_max(scenario.load(overrides=["limits.tau_max=[inf, 3]"]), 2) == [np.inf, 3.0]
+    assert scenario.load().tau_max == (np.inf, np.inf)
+    assert scenario.load(overrides=["limits.tau_max=[inf, 3]"]).tau_max == (np.inf, 3.0)

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from ftsmc.runtime import scenario
+from ftsmc.runtime import robot as robot_mod, scenario
 from ftsmc.runtime.build import CFunction, manifest
-from ftsmc.runtime.simulate import plant_entries, problem, run_c, simulate
+from ftsmc.runtime.simulate import problem, run_c, simulate
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is not installed (pip install 'ftsmc[mujoco]'; CI has it)")
 from ftsmc.runtime import mujoco_plant  # noqa: E402
@@ -46,11 +46,11 @@ def test_mujoco_accelerations_equal_generated_forward_dynamics(robot):
     entry = manifest()["models"][robot]
     n, arm = entry["n"], entry["arm_params"]
     fwd = CFunction(f"{robot}_dynamics_forward")
-    fric = fwd.entry["inputs"][4]["entries"]
+    fric = robot_mod.load(robot).entries("dynamics_forward", "p_friction")
     bodies = list(dict.fromkeys(a.rsplit(".", 1)[0] for a in arm if "." in a))
     p = np.concatenate([np.concatenate([_random_inertial(rng) for _ in bodies]), [9.81]])
     pf = np.array([rng.uniform(0.0, 1.0) if not f == "vs" else 0.05 for f in fric])
-    plant = mujoco_plant.Plant(robot, p, 2e-4)
+    plant = mujoco_plant.Plant(robot_mod.load(robot), p, 2e-4)
     Fc, Fv = pf[:n], pf[n + 1:]
     for _ in range(10):
         q, dq, tau = rng.uniform(-2, 2, n), rng.uniform(-1, 1, n), rng.uniform(-5, 5, n)
@@ -61,7 +61,7 @@ def test_mujoco_accelerations_equal_generated_forward_dynamics(robot):
         ref = np.ravel(fwd(q, dq, tau, p, pf)[0])
         np.testing.assert_allclose(plant.d.qacc[plant.vadr], ref, rtol=1e-9, atol=1e-9)
     default = [entry["defaults"][a] for a in arm]
-    other = mujoco_plant.Plant(robot, np.array(default), 2e-4)
+    other = mujoco_plant.Plant(robot_mod.load(robot), np.array(default), 2e-4)
     other.d.qpos[other.qadr], other.d.qvel[other.vadr] = q, dq
     other.d.qfrc_applied[other.vadr] = plant.d.qfrc_applied[plant.vadr]
     mujoco.mj_forward(other.m, other.d)
@@ -71,14 +71,14 @@ def test_mujoco_accelerations_equal_generated_forward_dynamics(robot):
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_both_plants_agree_over_the_first_2_s_of_every_case(robot):
     scen = scenario.load(robot=robot, overrides=["horizon=2.0", "log_every=1"])
-    for case in range(1, len(scen["cases"]) + 1):
+    for case in range(1, len(scen.cases) + 1):
         prob = problem(scen, "proposed", case)
         log_mj, entries = mujoco_plant.run(prob)
         log_gen = run_c(prob)
         n = prob.nq
         assert log_mj.shape == log_gen.shape
         assert np.abs(log_mj[:, 1:1 + n] - log_gen[:, 1:1 + n]).max() < 1e-6, (robot, case)
-        assert max(abs(entries[k] - v) for k, v in plant_entries(prob).items()) < 1e-12
+        assert max(abs(entries[k] - v) for k, v in prob.plant_entries().items()) < 1e-12
         # the runs are not trivially equal: the controller moved every joint by > 0.05 rad
         assert np.all(np.ptp(log_gen[:, 1:1 + n], axis=0) > 0.05)
 
@@ -105,7 +105,7 @@ def test_cli_writes_plant_json_for_both_plants(tmp_path):
     assert set(gen) == set(mj) and "panda_link7.m" in gen and "Fc.panda_joint7" in gen
     assert max(abs(gen[k] - mj[k]) for k in gen) < 1e-12
     scen = scenario.load(robot="panda")
-    assert gen["panda_link7.m"] == manifest()["models"]["panda"]["defaults"]["panda_link7.m"] * scen["plant"]["scale"]["panda_link7"]
+    assert gen["panda_link7.m"] == manifest()["models"]["panda"]["defaults"]["panda_link7.m"] * scen.raw["plant"]["scale"]["panda_link7"]
     tr = simulate(scenario.load(robot="panda", overrides=["horizon=0.1"]), plant="generated")
     assert tr.plant["entries"] == gen
 

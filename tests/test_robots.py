@@ -7,16 +7,17 @@ import sys
 import numpy as np
 import pytest
 
-from ftsmc.runtime import robots, scenario
+from ftsmc.runtime import scenario
 from ftsmc.runtime.build import manifest
+from ftsmc.runtime.robot import INERTIAL
 from ftsmc.runtime.simulate import problem, run_c, run_python, simulate, to_trajectory
 
 ROBOTS = ("ur5", "panda")
 
 
 def _sines(sec, t):
-    w, a, b = (np.asarray(sec[k], float) for k in ("freq", "sin", "cos"))
-    off = np.asarray(sec["offset"], float)
+    w, a, b = (np.asarray(getattr(sec, k), float) for k in ("freq", "sin", "cos"))
+    off = np.asarray(sec.offset, float)
     return off[None, :] + (a[None] * np.sin(w[None] * t[:, None, None]) + b[None] * np.cos(w[None] * t[:, None, None])).sum(2)
 
 
@@ -26,27 +27,27 @@ def test_default_scenario_respects_the_urdf(robot):
     scen = scenario.load(robot=robot)
     model = manifest()["models"][robot]
     lim = model["limits"]
-    assert scen["model"] == robot and scenario.n_joints(scen) == model["n"]
-    assert scenario.tau_max(scen, model["n"]) == lim["effort"]
+    assert scen.model == robot and scen.n == model["n"]
+    assert list(scen.tau_max) == lim["effort"]
     lo, hi = np.array(lim["lower"]) + 0.1, np.array(lim["upper"]) - 0.1
-    qd = _sines(scen["reference"], np.linspace(0, scen["horizon"], 20001))
+    qd = _sines(scen.reference, np.linspace(0, scen.horizon, 20001))
     assert np.all(qd >= lo) and np.all(qd <= hi)
-    assert len(scen["cases"]) == 5
-    for c in scen["cases"]:
-        assert np.all(np.array(c["q0"]) >= lo) and np.all(np.array(c["q0"]) <= hi)
+    assert len(scen.cases) == 5
+    for c in scen.cases:
+        assert np.all(np.array(c.q0) >= lo) and np.all(np.array(c.q0) <= hi)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_scale_multiplies_each_body_and_keeps_it_physical(robot):
     scen = scenario.load(robot=robot)
     model = manifest()["models"][robot]
-    nominal, plant = scenario.controller_values(scen, "proposed"), scenario.plant_values(scen)
-    scale = scen["plant"]["scale"]
-    assert set(scale) <= set(robots.bodies(robot)) and len(set(scale.values())) > 1
-    for body in robots.bodies(robot):
-        v = [plant[f"{body}.{k}"] for k in robots.INERTIAL]
-        v0 = [model["defaults"][f"{body}.{k}"] for k in robots.INERTIAL]
-        assert [nominal[f"{body}.{k}"] for k in robots.INERTIAL] == v0
+    nominal, plant = scen.controller_values("proposed"), scen.plant
+    scale = scen.raw["plant"]["scale"]
+    assert set(scale) <= set(scen.robot.bodies()) and len(set(scale.values())) > 1
+    for body in scen.robot.bodies():
+        v = [plant[f"{body}.{k}"] for k in INERTIAL]
+        v0 = [model["defaults"][f"{body}.{k}"] for k in INERTIAL]
+        assert [nominal[f"{body}.{k}"] for k in INERTIAL] == v0
         np.testing.assert_allclose(v, np.array(v0) * scale.get(body, 1.0), rtol=1e-15)
         m, c = v[0], np.array(v[1:4]) / v[0]
         I = np.array([[v[4], v[5], v[7]], [v[5], v[6], v[8]], [v[7], v[8], v[9]]])
@@ -54,7 +55,7 @@ def test_scale_multiplies_each_body_and_keeps_it_physical(robot):
         ev = np.linalg.eigvalsh(Ic)
         assert m > 0 and ev.min() > 0 and ev.max() <= ev.sum() - ev.max() + 1e-12   # triangle inequality
     for i, j in enumerate(model["joints"]):
-        assert plant[f"Fc.{j}"] == scen["plant"]["Fc"][i] and plant[f"Fv.{j}"] == scen["plant"]["Fv"][i]
+        assert plant[f"Fc.{j}"] == scen.raw["plant"]["Fc"][i] and plant[f"Fv.{j}"] == scen.raw["plant"]["Fv"][i]
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -81,7 +82,7 @@ def five_cases(request):
 def test_proposed_settles_every_joint_on_every_case(five_cases):
     from ftsmc.runtime import metrics
     scen, trajs = five_cases
-    tol, tau_max = scen["settle_tol"], np.array(scenario.tau_max(scen, trajs[0].q.shape[1]))
+    tol, tau_max = scen.settle_tol, np.array(scen.tau_max)
     for tr in trajs:
         st = metrics.compute(tr, tol)["settling_time"]
         assert None not in st and max(st) < 1.5, st
@@ -100,10 +101,11 @@ def test_cli_simulate_robot_writes_joint_names(tmp_path):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["--robot", "ur6"], "--robot must be one of panda, ur5"),
+    (["--robot", "ur6"], "--robot must be a robot folder (made by ftsmc new) or one of panda, ur5"),
     (["--robot", "ur5", "--set", "plant.scale.wrist_4_link=1.1"], "plant.scale.wrist_4_link"),
     (["--robot", "ur5", "--set", "plant.scale.wrist_3_link=-1"], "plant.scale.wrist_3_link must be > 0"),
     (["--robot", "ur5", "--set", "nominal.m=[1.0]"], "unknown scenario key 'nominal.m'"),
+    (["--robot", "ur5", "--set", "model=panda"], "model = 'panda' but the robot is ur5"),
     (["--robot", "panda", "--set", "plant.Fc=[0.1, 0.1]"], "plant.Fc must be a list of 7 numbers"),
     (["--robot", "panda", "--set", "plant.vs=0"], "plant.vs must be > 0"),
 ])

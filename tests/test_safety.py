@@ -213,12 +213,11 @@ def gen_copy(tmp_path, monkeypatch):
     copy = tmp_path / "generated"
     shutil.copytree(build.generated_dir(), copy)
     monkeypatch.setattr(build, "generated_dir", lambda: copy)
-    monkeypatch.setattr(simulate, "generated_dir", lambda: copy)
     monkeypatch.setenv("FTSMC_CACHE", str(tmp_path / "cache"))
-    for f in (build.manifest, build.load_function, simulate._loop_lib):
+    for f in (build.package, simulate._loop_lib):
         f.cache_clear()
     yield copy
-    for f in (build.manifest, build.load_function, simulate._loop_lib):
+    for f in (build.package, simulate._loop_lib):
         f.cache_clear()
 
 
@@ -235,7 +234,7 @@ def test_stale_or_corrupt_generated_file_is_named(gen_copy):
     with pytest.raises(build.BuildError, match=r"arm2pm_proposed_init\.casadi does not match"):
         build.load_function("arm2pm_proposed_init")
     (gen_copy / "manifest.json").write_bytes(b"")
-    build.manifest.cache_clear()
+    build.package.cache_clear()
     with pytest.raises(build.BuildError, match="manifest.json is not valid JSON"):
         build.manifest()
 
@@ -243,7 +242,7 @@ def test_stale_or_corrupt_generated_file_is_named(gen_copy):
 def test_cli_names_the_stale_file_in_one_line(tmp_path):
     code = ("import sys, shutil, pathlib\nfrom ftsmc.runtime import build, simulate, cli\n"
             f"copy = pathlib.Path({str(tmp_path / 'g')!r})\nshutil.copytree(build.generated_dir(), copy)\n"
-            "build.generated_dir = simulate.generated_dir = lambda: copy\n"
+            "build.generated_dir = lambda: copy\n"
             "v = copy / 'arm2pm' / 'arm2pm_dynamics_forward.h'\nv.write_text(v.read_text() + '// edited')\n"
             f"sys.exit(cli.main(['simulate', '--out', {str(tmp_path / 'o')!r}, '--no-figures', '--set', 'horizon=0.01']))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

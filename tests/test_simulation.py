@@ -66,7 +66,7 @@ def test_proposed_torque_does_not_chatter_like_sign_laws():
 
 def test_aftdo_gain_grows_then_settles_near_safety_margin():
     scen = scenario.load(overrides=["log_every=1"])
-    g = scen["gains"]
+    g = scen.gains
     tr = simulate(scen, "proposed", 1)
     early = tr.t < 0.05
     assert np.all(tr.k3[early][-1] > g["k3"])                      # grows before the observer slides

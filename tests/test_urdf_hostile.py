@@ -226,8 +226,7 @@ def test_tampered_urdf_copy_is_refused(tmp_path, monkeypatch, capsys):
     copy = tmp_path / "generated"
     shutil.copytree(build.generated_dir(), copy)
     monkeypatch.setattr(build, "generated_dir", lambda: copy)
-    monkeypatch.setattr(simulate, "generated_dir", lambda: copy)
-    for f in (build.manifest, build.load_function):
+    for f in (build.package, simulate._loop_lib):
         f.cache_clear()
     try:
         urdf = copy / "ur5" / "ur5.urdf"
@@ -239,7 +238,7 @@ def test_tampered_urdf_copy_is_refused(tmp_path, monkeypatch, capsys):
         assert rc == 2 and not (tmp_path / "o").exists(), err
         assert "ur5.urdf does not match its sha256 in manifest.json" in err and err.count("\n") == 1, err
     finally:
-        for f in (build.manifest, build.load_function):
+        for f in (build.package, simulate._loop_lib):
             f.cache_clear()
 
 

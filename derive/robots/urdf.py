@@ -269,6 +269,7 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     model = spatial_model(model_name, names, q, dq, tuple(params), fp, F, chain)
     info = {"source": "urdf", "urdf": f"{model_name}/{model_name}.urdf", "root": root,
             "tip": tip or chain_joints[-1].child, "locked": {k: float(v) for k, v in sorted(lock.items())},
+            "tip_pose": _pose_json(pose[tip or chain_joints[-1].child]),
             "gravity": [0.0, 0.0, -1.0],
             "chain": [{"joint": j.name, "type": j.type, "body": b.name,
                        "R": [[float(x) for x in row] for row in j.R], "p": [float(x) for x in j.p],
@@ -276,6 +277,11 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
             "limits": {key: [_limit(j, key) for j in chain_joints] for key in ("effort", "velocity", "lower", "upper")},
             **({"notes": notes} if notes else {})}
     return replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
+
+
+def _pose_json(T: np.ndarray) -> dict:
+    """A link's pose in the frame of the body it belongs to (the tip frame, for kinematics)."""
+    return {"R": [[float(x) for x in row] for row in _snap(T[:3, :3])], "p": [float(x) for x in T[:3, 3]]}
 
 
 def _limit(jt, key: str):

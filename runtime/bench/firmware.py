@@ -64,7 +64,7 @@ def record_trajectory(n: int = 400, controller: str = "proposed", case: int = 1,
 
     from .. import simulate
     prob = replace(simulate.problem(scenario.load(scenario_path, overrides, robot=robot), controller, case), n_steps=n)
-    f = build.load_function(f"{prob.model}_{controller}_step")
+    f = prob.robot.casadi(f"{controller}_step")
     keys = ("q", "dq", "qd", "dqd", "ddqd", "tau", "s", "d_hat")
     out = {k: [] for k in keys}
 
@@ -438,7 +438,7 @@ def markdown(fig: dict) -> str:
                     f"{f['step_object_text']} | {f['instructions_per_step']:.0f} ({f['instructions_min']}–"
                     f"{f['instructions_max']}) | {f['us_per_step']:.1f} |")
     n = next(iter(fig.values()))["steps_traced"]
-    h_us = float(scenario.load()["h"]) * 1e6
+    h_us = scenario.load().h * 1e6
     share = {k: f["us_per_step"] / h_us for k, f in fig.items() if k != "robots"}
     budget = "; ".join(f"{k.replace('_', ', ')} {v:.0%}" for k, v in share.items())
     over = [k.replace("_", ", ") for k, v in share.items() if v > 1]

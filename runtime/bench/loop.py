@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 
 from .. import simulate
-from ..build import function_entry
 from .harness import Modes, say, stats, timed
 from .planar import two_link_forward, two_link_nbg
 from .steps import CTRL_MODEL
@@ -20,7 +19,7 @@ def numpy_loop(prob: simulate.Problem) -> np.ndarray:
     :func:`ftsmc.runtime.simulate.run_c` (t, q, dq, qd, tau, s, D, D_hat, k3)."""
     if prob.controller != "proposed" or prob.model != CTRL_MODEL:
         raise ValueError("numpy_loop implements controller proposed on arm2pm only")
-    names = function_entry(f"{CTRL_MODEL}_proposed_step")["inputs"][6]["entries"]
+    names = prob.robot.entries("proposed_step", "p")
     P = dict(zip(names, prob.p_ctrl))
     lam1, lam2, a, b = P["lam1"], P["lam2"], P["a"], P["b"]
     kap1, kap2, nu1, nu2 = P["kap1"], P["kap2"], P["nu1"], P["nu2"]
@@ -40,7 +39,7 @@ def numpy_loop(prob: simulate.Problem) -> np.ndarray:
     rows = []
     for k in range(prob.n_steps):
         t = k * h
-        qd, dqd, ddqd = simulate._sines_eval(*prob.ref, nq, t)
+        qd, dqd, ddqd = simulate.sines_eval(*prob.ref, nq, t)
         e1, e2 = q - qd, dq - dqd
         s = np.arctan(e1) + lam1 * sig(e1, a) + lam2 * sig(e2, b)
         u_eq = -sig(e2, 2 - b) * (1 / (1 + e1 * e1) + lam1 * a * np.abs(e1) ** (a - 1)) / (lam2 * b)
@@ -57,13 +56,13 @@ def numpy_loop(prob: simulate.Problem) -> np.ndarray:
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(z1n))):
             raise simulate.SimulationError(f"numpy loop: not finite at t = {t:.4f} s", t)
         if k % prob.log_every == 0:
-            td = simulate._sines_eval(*prob.dist, nq, t)[0]
+            td = simulate.sines_eval(*prob.dist, nq, t)[0]
             D = accel(plant, q, dq, tau + td) - accel(nominal, q, dq, tau, friction=False)
             rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, z2, k3]))
         z1, z2, k3, uf = z1n, z2n, k3n, ufn
 
         def f(tt, qq, vv):
-            return accel(plant, qq, vv, tau + simulate._sines_eval(*prob.dist, nq, tt)[0])
+            return accel(plant, qq, vv, tau + simulate.sines_eval(*prob.dist, nq, tt)[0])
         k1q, k1v = dq, f(t, q, dq)
         k2q, k2v = dq + h / 2 * k1v, f(t + h / 2, q + h / 2 * k1q, dq + h / 2 * k1v)
         k3q, k3v = dq + h / 2 * k2v, f(t + h / 2, q + h / 2 * k2q, dq + h / 2 * k2v)
@@ -81,7 +80,7 @@ def _python_c_loop(prob: simulate.Problem) -> np.ndarray:
     return simulate.run_python(prob, step=lambda *a: [v.ravel() for v in step(*a)],
                                forward=lambda *a: fwd(*a)[0].ravel())
 
-def bench_loop(modes: Modes, scen: dict) -> tuple[dict, dict]:
+def bench_loop(modes: Modes, scen) -> tuple[dict, dict]:
     """loop_s: seconds for the whole 10 s horizon (the Python loops extrapolated from a shorter run
     with --quick), in rounds of C, Python-over-C and NumPy; and the largest log difference to C."""
     prob = simulate.problem(scen, "proposed", 1)
@@ -108,9 +107,9 @@ def bench_loop(modes: Modes, scen: dict) -> tuple[dict, dict]:
     return out, check
 
 
-def bench_compare(modes: Modes, scen: dict) -> dict:
+def bench_compare(modes: Modes, scen) -> dict:
     """The whole comparison: 7 controllers x 5 cases through run_c, in process (libraries warm)."""
-    cases = range(1, len(scen["cases"]) + 1)
+    cases = range(1, len(scen.cases) + 1)
 
     def everything():
         for cid in simulate.CONTROLLER_IDS:

@@ -8,13 +8,13 @@ from .harness import Modes, TimedC, interleaved, say
 CTRL_MODEL = "arm2pm"
 
 
-def bench_steps(modes: Modes, scen: dict) -> dict:
+def bench_steps(modes: Modes, scen) -> dict:
     """step_ns: controller id -> {double, float} ns per call."""
     samplers = {}
     for cid in simulate.CONTROLLER_IDS:
         prob = simulate.problem(scen, cid, 1)
         x0 = simulate.initial_state(prob)
-        qd, dqd, ddqd = simulate._sines_eval(*prob.ref, prob.nq, 0.0)
+        qd, dqd, ddqd = simulate.sines_eval(*prob.ref, prob.nq, 0.0)
         inputs = [prob.q0, prob.dq0, qd, dqd, ddqd, x0, prob.p_ctrl, prob.tau_max]
         entry = function_entry(f"{CTRL_MODEL}_{cid}_step")
         sizes = [o["shape"][0] * o["shape"][1] for o in entry["outputs"]]

@@ -17,6 +17,8 @@ def register(sub) -> None:
                    help="worker processes of the local Dask cluster (default: one per core; 0: serial, no Dask)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use an existing Dask cluster, e.g. tcp://host:8786 (--workers is then ignored)")
+    p.add_argument("--robot", default=None, metavar="DIR|NAME",
+                   help="run the campaign on this robot (a folder made by ftsmc new, or ur5, panda) instead of the file's")
     p.add_argument("--controllers", default=None, metavar="ID,ID",
                    help="run these controllers instead of the campaign's (comma-separated)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -31,7 +33,7 @@ def run(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise spec.CampaignError(f"--workers must be >= 0 (got {args.workers})")
     ids = None if args.controllers is None else [c.strip() for c in args.controllers.split(",")]
-    camp = spec.load(args.campaign, args.samples, args.set, ids)
+    camp = spec.load(args.campaign, args.samples, args.set, ids, robot=args.robot)
     if args.workers != 0 or args.scheduler:
         execute.require("distributed")
     rows = execute.run(camp, args.out, args.workers, args.scheduler, progress=not args.quiet)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import files, metrics, scenario as scenario_mod
+from .. import files, metrics
 from ..simulate import SimulationError, controller_gains, simulate
 from .spec import Campaign, CampaignError
 
@@ -36,16 +36,15 @@ def run_one(camp: Campaign, controller: str, i: int) -> dict:
     """One row: run index, sample (draw) index, controller, inputs, resolved initial state, metrics per
     joint, divergence."""
     scen, inputs = camp.scenario_for(i)
-    scen["log_every"] = 1
+    scen = scen.replace(log_every=1)
     n = camp.n_joints
     row = {"run": i, "sample": i % camp.samples, "controller": controller, **inputs}
-    case = scen["cases"][0]
-    row.update({f"q0.{j + 1}": float(case["q0"][j]) for j in range(n)})
-    row.update({f"dq0.{j + 1}": float(case["dq0"][j]) for j in range(n)})
-    tau_max = scenario_mod.tau_max(scen, n)
+    case = scen.cases[0]
+    row.update({f"q0.{j + 1}": float(case.q0[j]) for j in range(n)})
+    row.update({f"dq0.{j + 1}": float(case.dq0[j]) for j in range(n)})
     try:
         traj = simulate(scen, controller, 1)
-        m = metrics.compute(traj, scen["settle_tol"], controller_gains(scen, controller), tau_max)
+        m = metrics.compute(traj, scen.settle_tol, controller_gains(scen, controller), list(scen.tau_max))
         row["diverged"] = False
         row["diverged_at"] = math.nan
     except SimulationError as e:
@@ -103,7 +102,7 @@ def _prebuild(camp: Campaign) -> None:
     """Compile each controller's loop once here, so local workers only load it from the cache."""
     scen, _ = camp.scenario_for(0)
     for c in camp.controllers:
-        simulate(dict(scen, horizon=scen["h"] * 2), c, 1)
+        simulate(scen.replace(horizon=scen.h * 2), c, 1)
 
 
 def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | None = None,
@@ -150,7 +149,10 @@ def local_cluster(workers: int):
     a quarter of the run time in page faults here, so our workers keep glibc's adaptive default."""
     dask, distributed = require("dask"), require("distributed")
     import logging
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+    import warnings
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}), \
+            warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use")     # no dashboard is asked for
         return distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                         dashboard_address=None, silence_logs=logging.ERROR)
 

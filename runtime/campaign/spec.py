@@ -4,8 +4,8 @@ A campaign file is TOML::
 
     name = "montecarlo"
     scenario = "default"            # or a scenario TOML (path relative to this file)
-    robot = "arm2pm"                # a generated model; a URDF robot (ur5, panda) starts from its
-                                    # scenario, runtime/scenarios/<robot>.toml; default: the scenario's model
+    robot = "ur5"                   # a robot folder (made by ftsmc new; relative to this file) or a
+                                    # shipped robot: the campaign starts from its scenario; default the paper's arm
     controllers = ["proposed", "ftdo"]
     seed = 1
     samples = 1000                  # random draws per grid point (--samples overrides)
@@ -22,7 +22,7 @@ A campaign file is TOML::
 
 Dimension keys: ``c``, ``cv``; ``ratio.<p>`` (plant p = ratio x nominal p; ``ratio.m`` all joints,
 ``ratio.m2`` joint 2; for a URDF robot ``ratio.<link>``: that body's plant scale = ratio x its
-nominal scale, see runtime/robots.py); ``dist.amp`` and ``dist.freq`` (factors on the disturbance's amplitudes and
+nominal scale, see runtime/params.py); ``dist.amp`` and ``dist.freq`` (factors on the disturbance's amplitudes and
 frequencies), ``dist.chirp`` (frequency growth per second, see the scenario's [disturbance]);
 ``scale.<group>``; ``gains.<g>`` (in [gains] and in every controller table that has g);
 ``limits.tau_max``; any other dotted scenario path (``plant.Fc``, ``controllers.ndo.L``,
@@ -46,8 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import robots, scenario as scenario_mod
-from ..simulate import ALL_IDS
+from .. import robot as robot_mod, scenario as scenario_mod
+from ..problem import ALL_IDS
 
 BUILTIN = ("scaling", "montecarlo", "pareto", "observers", "montecarlo_ur5")
 _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samples", "chunk", "figures",
@@ -67,7 +67,8 @@ class Campaign:
 
     name: str
     description: str
-    base: dict                                  # the scenario with [set] applied
+    robot: robot_mod.Robot
+    base: dict                                  # the scenario (as TOML data) with [set] applied
     controllers: tuple[str, ...]
     seed: int
     samples: int
@@ -90,7 +91,12 @@ class Campaign:
 
     @property
     def n_joints(self) -> int:
-        return scenario_mod.n_joints(self.base)
+        return self.robot.n
+
+    @property
+    def scenario(self) -> scenario_mod.Scenario:
+        """The base scenario, parsed."""
+        return scenario_mod.parse(self.base, self.robot)
 
     @property
     def random(self) -> bool:
@@ -119,18 +125,17 @@ class Campaign:
                 out.update({f"{prefix}.{j + 1}": float(v) for j, v in enumerate(d / np.linalg.norm(d))})
         return out
 
-    def scenario_for(self, i: int) -> tuple[dict, dict]:
+    def scenario_for(self, i: int) -> tuple[scenario_mod.Scenario, dict]:
         """(scenario with one case, inputs) of sample i: every dimension applied, q(0) resolved."""
         inputs = self.inputs(i)
         scen = copy.deepcopy(self.base)
         for key, value in inputs.items():
             if key in ("c", "cv") or key.startswith(("d.", "dv.")):
                 continue
-            assign(scen, key, value, self.scales)
+            assign(scen, key, value, self.scales, self.robot)
         q0, dq0 = self._initial_state(scen, inputs)
         scen["cases"] = [{"q0": q0, "dq0": dq0}]
-        scenario_mod.validate(scen)
-        return scen, inputs
+        return scenario_mod.parse(scen, self.robot), inputs
 
     def _initial_state(self, scen: dict, inputs: dict) -> tuple[list, list]:
         ini = self.initial
@@ -192,13 +197,13 @@ def _set_list_or_scalar(table: dict, leaf: str, value, where: str, factor: bool 
         table[leaf] = old * value if factor else value
 
 
-def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
-    """Apply one dimension ``key = value`` to ``scen`` in place (semantics: module docstring)."""
+def assign(scen: dict, key: str, value, scales: dict | None, robot: robot_mod.Robot) -> None:
+    """Apply one dimension ``key = value`` to ``scen`` (TOML data of ``robot``'s scenario) in place
+    (semantics: module docstring)."""
     head, _, rest = key.partition(".")
-    if head == "ratio" and rest and robots.is_urdf(scen.get("model")):
-        if rest not in robots.bodies(scen["model"]):
-            raise CampaignError(f"{key}: {scen['model']} has no body {rest} "
-                                f"(bodies: {', '.join(robots.bodies(scen['model']))})")
+    if head == "ratio" and rest and robot.is_urdf:
+        if rest not in robot.bodies():
+            raise CampaignError(f"{key}: {robot.name} has no body {rest} (bodies: {', '.join(robot.bodies())})")
         nominal = scen["nominal"].get("scale", {}).get(rest, 1.0)
         scen["plant"].setdefault("scale", {})[rest] = nominal * value
     elif head == "ratio" and rest:
@@ -225,7 +230,7 @@ def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
         elif rest == "freq":
             d["freq"] = [[v * value for v in row] for row in d["freq"]]
         else:
-            d["chirp"] = [value] * scenario_mod.n_joints(scen)
+            d["chirp"] = [value] * robot.n
     elif head == "scale" and rest:
         names = (scales or {}).get(rest)
         if names is None:
@@ -240,7 +245,7 @@ def assign(scen: dict, key: str, value, scales: dict | None = None) -> None:
             if rest in table:
                 table[rest] = value
     elif head == "limits" and rest == "tau_max":
-        n = scenario_mod.n_joints(scen)
+        n = robot.n
         scen.setdefault("limits", {})["tau_max"] = list(value) if isinstance(value, list) else [value] * n
     else:
         *parents, leaf = key.split(".")
@@ -295,10 +300,10 @@ def _dist(v, where: str) -> tuple[str, tuple]:
 
 
 def load(name_or_path: str | Path, samples: int | None = None, overrides: list[str] = (),
-         controllers: list[str] | None = None) -> Campaign:
+         controllers: list[str] | None = None, robot=None) -> Campaign:
     """A built-in campaign by name or a campaign file, validated; ``samples``, ``overrides``
-    (``key=value`` scenario changes, applied after [set]) and ``controllers`` (instead of the
-    file's) as on the command line."""
+    (``key=value`` scenario changes, applied after [set]), ``controllers`` and ``robot`` (instead
+    of the file's) as on the command line."""
     text = str(name_or_path)
     path = builtin_path(text) if text in BUILTIN else Path(text)
     try:
@@ -313,20 +318,26 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     scen_ref = raw.get("scenario", "default")
     if not isinstance(scen_ref, str):
         raise CampaignError(f"scenario must be 'default' or a file path (got {scen_ref!r})")
-    robot = raw.get("robot")
-    if robot is not None:
-        from ..build import manifest
-        models = sorted(manifest().get("models", {}))
-        if not isinstance(robot, str) or robot not in models:
-            raise CampaignError(f"robot must be a generated model, one of {', '.join(models)} (got {robot!r})")
-    urdf = robot is not None and robots.is_urdf(robot)
+    spec = raw.get("robot")
+    if spec is not None and not isinstance(spec, str):
+        raise CampaignError(f"robot must be a robot folder or a shipped robot's name (got {spec!r})")
+    option = "robot"
+    if robot is not None:                                   # --robot replaces the file's robot
+        spec, option = str(robot), "--robot"
+        raw = {**raw, "robot": spec}
+    elif spec is not None and (path.parent / spec / "manifest.json").is_file():
+        spec = str(path.parent / spec)                      # a robot folder relative to the campaign file
     try:
-        base = scenario_mod.load(None if scen_ref == "default" else path.parent / scen_ref,
-                                 robot=robot if urdf else None)
+        robot = robot_mod.load(spec, option=option)
+    except robot_mod.RobotError as e:
+        raise CampaignError(str(e)) from None
+    try:
+        base = scenario_mod.base(robot)
+        if scen_ref != "default":
+            base = scenario_mod.merge(base, scenario_mod.read(path.parent / scen_ref))
+        scenario_mod.parse(base, robot)
     except (scenario_mod.ScenarioError, ValueError) as e:
-        raise CampaignError(f"robot {robot}: {e}" if urdf else f"scenario: {e}") from None
-    if robot is not None and not urdf:
-        base["model"] = robot
+        raise CampaignError(f"robot {robot.name}: {e}" if spec else f"scenario: {e}") from None
     if controllers is not None:
         raw = {**raw, "controllers": list(controllers)}
     controllers = raw.get("controllers", ["proposed"])
@@ -345,7 +356,7 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     initial = raw.get("initial", {})
     if not isinstance(initial, dict) or set(initial) - _INITIAL:
         raise CampaignError(f"[initial] may only hold {', '.join(sorted(_INITIAL))}")
-    n = scenario_mod.n_joints(base)
+    n = robot.n
     for name in ("direction", "velocity_direction"):
         d = initial.get(name)
         if d is not None and d != "random":
@@ -363,12 +374,12 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     if dup:
         raise CampaignError(f"dimension {sorted(dup)[0]} is both in [grid] and in [sample]")
     for key, value in raw.get("set", {}).items():
-        _apply_checked(base, key, value, scales, f"set.{key}")
+        _apply_checked(base, key, value, scales, f"set.{key}", robot)
     for item in overrides:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise CampaignError(f"--set {item!r} must look like key=value")
-        _apply_checked(base, key.strip(), scenario_mod.parse_value(value.strip()), scales, f"--set {key.strip()}")
+        _apply_checked(base, key.strip(), scenario_mod.parse_value(value.strip()), scales, f"--set {key.strip()}", robot)
     figures = raw.get("figures", [])
     if not isinstance(figures, list) or not all(isinstance(f, str) for f in figures):
         raise CampaignError(f"figures must be a list of figure kinds ({', '.join(FIGURES)})")
@@ -377,7 +388,7 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
             raise CampaignError(f"figures: unknown kind {f!r} (known: {', '.join(FIGURES)})")
         if f != "ecdf" and not grid:
             raise CampaignError(f"figures: {f!r} plots along a [grid] dimension and this campaign has none")
-    camp = Campaign(str(raw.get("name", path.stem)), str(raw.get("description", "")), base, tuple(controllers),
+    camp = Campaign(str(raw.get("name", path.stem)), str(raw.get("description", "")), robot, base, tuple(controllers),
                     seed, n_samples, chunk, grid, sample, initial, scales, tuple(figures))
     if samples is not None:
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
@@ -391,10 +402,10 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     return camp
 
 
-def _apply_checked(scen: dict, key: str, value, scales, where: str) -> None:
+def _apply_checked(scen: dict, key: str, value, scales, where: str, robot) -> None:
     try:
-        assign(scen, key, value, scales)
-        scenario_mod.validate(scen)
+        assign(scen, key, value, scales, robot)
+        scenario_mod.parse(scen, robot)
     except scenario_mod.ScenarioError as e:
         raise CampaignError(f"{where}: {e}") from None
     except (TypeError, KeyError) as e:
@@ -403,11 +414,11 @@ def _apply_checked(scen: dict, key: str, value, scales, where: str) -> None:
 
 def _check_sample(camp: Campaign, i: int) -> None:
     """Resolve sample i for every controller, so that malformed dimensions fail before any run."""
-    from ..simulate import problem
+    from ..problem import problem
     for key, values in camp.grid:
         for v in values:
             try:
-                assign(copy.deepcopy(camp.base), key, v, camp.scales) if key not in ("c", "cv") else None
+                assign(copy.deepcopy(camp.base), key, v, camp.scales, camp.robot) if key not in ("c", "cv") else None
             except (TypeError, KeyError) as e:
                 raise CampaignError(f"grid.{key}: cannot apply {v!r} ({e})") from None
     try:

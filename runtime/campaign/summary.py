@@ -32,7 +32,7 @@ def acting(camp: Campaign, c: str) -> set[str]:
     """The grid dimensions that change controller c's runs: ``gains.<g>`` and ``scale.<group>``
     only where c has such a gain, ``controllers.<id>.*`` only for that id; every other one."""
     from ..simulate import controller_gains
-    gains = controller_gains(camp.base, c)
+    gains = controller_gains(camp.scenario, c)
     out = set()
     for key, _ in camp.grid:
         head, _, rest = key.partition(".")

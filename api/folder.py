@@ -1,0 +1,282 @@
+"""A robot's folder (SPEC §11), made in this one place: ``ftsmc new`` and ``ftsmc tune``.
+
+``ftsmc new DIR --urdf FILE`` derives the model with every controller into DIR (derive-all's
+layout: ``manifest.json`` and ``<name>/`` with the C, ``.casadi`` and the URDF copy), writes
+``DIR/scenario.toml`` by SPEC §11's rules (runtime.scenario_rules), tunes every controller of SPEC
+§6 with the same budget (runtime.tune) and reports. ``ftsmc tune --robot DIR`` tunes again. The
+folder's marker ``.ftsmc-robot`` records how it was made and which files ftsmc wrote: nothing else
+in DIR is ever removed or overwritten. The shipped UR5 and Panda scenarios are made by the same code.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+MARKER = ".ftsmc-robot"
+SCENARIO = "scenario.toml"
+TUNING = "tuning"
+DEFAULT_TRIALS = 24           # per controller: `ftsmc new` of a 7-joint arm within 5 minutes on 2 cores
+
+
+class FolderError(ValueError):
+    """A folder that is not ours to write, or bad input to new/tune (one line, naming the option)."""
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def read_marker(folder: Path) -> dict | None:
+    p = Path(folder) / MARKER
+    if not p.is_file():
+        return None
+    try:
+        m = json.loads(p.read_text())
+        assert m.get("generator") == "ftsmc new" and isinstance(m.get("files"), dict)
+        return m
+    except (ValueError, AssertionError, AttributeError):
+        raise FolderError(f"{folder}: {MARKER} is corrupt (not written by ftsmc new); remove it or choose another folder") from None
+
+
+def _write_marker(folder: Path, marker: dict) -> None:
+    from ftsmc.runtime import files
+    files.write_atomic(folder / MARKER, json.dumps(marker, indent=1, sort_keys=True) + "\n")
+
+
+def _own(folder: Path, marker: dict, rel: str, data: bytes) -> None:
+    """Write ``rel`` (atomically) if it is ours: absent, or unchanged since we wrote it."""
+    from ftsmc.runtime import files
+    path = folder / rel
+    if path.exists():
+        known = marker["files"].get(rel)
+        if known is None or _sha(path.read_bytes()) != known:
+            raise FolderError(f"{path} was not written by ftsmc (or was edited since); move your changes to a "
+                              "file given with --scenario, or remove it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    files.write_atomic(path, data)
+    marker["files"][rel] = _sha(data)
+
+
+def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
+    """The folder's scenario: the rules' choices, the hand-set overrides, the tuned gains."""
+    from ftsmc.runtime import scenario, scenario_rules
+    choices = scenario_rules.make(robot, (marker.get("overrides") or {}).get("limits", {}).get("tau_max"))
+    base = scenario.default_data()
+    gains = {"gains": dict(base["gains"]), "controllers": {c: dict(t) for c, t in base["controllers"].items()}}
+    for cid, rec in tuned.items():
+        (gains["gains"] if cid == "proposed" else gains["controllers"].setdefault(cid, {})).update(rec["gains"])
+    notes = {cid: rec["comment"] for cid, rec in tuned.items()}
+    return scenario_rules.render(choices, gains, notes, marker.get("overrides") or None)
+
+
+def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
+        overrides: dict | None = None, tune: bool = True, trials: int = DEFAULT_TRIALS, workers: int | None = None,
+        scheduler: str | None = None, say=print) -> Path:
+    """Make the robot folder ``folder`` from ``urdf`` (see the module docstring); returns it.
+    ``overrides``: hand-set scenario values (TOML data) over the rules' (``limits.tau_max`` also
+    stands for a URDF without efforts)."""
+    from ftsmc.derive import cli as derive_cli
+    from ftsmc.derive.robots import from_urdf
+    from ftsmc.runtime import files, robot as robot_mod, scenario
+    folder = files.out_dir(folder, "DIR")
+    overrides = dict(overrides or {})
+    scenario.check_keys(overrides)
+    marker = read_marker(folder)
+    if marker is None and folder.is_dir() and any(folder.iterdir()):
+        raise FolderError(f"DIR {folder} is not empty and is not a robot folder (no {MARKER}); choose an empty or new folder")
+    files.check_writable(folder, "DIR")
+    t0 = time.perf_counter()
+    model = from_urdf(urdf, name, tip, lock or {})
+    for note in model.info.get("notes", ()):
+        say(f"note: {note}")
+    say(f"deriving {model.name} ({model.n} joints) with every controller ...")
+    rendered = derive_cli.render_all([(model, True)], progress=False)
+    derive_cli.write(rendered, folder)
+    marker = marker or {"generator": "ftsmc new", "files": {}}
+    marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=overrides)
+    robot = robot_mod.from_folder(folder, "DIR")
+    tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
+    _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
+    _write_marker(folder, marker)
+    say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
+        f"({time.perf_counter() - t0:.0f} s)")
+    if tune:
+        tune_folder(folder, "all", trials, workers, scheduler, say=say)
+    say(f"run it: ftsmc simulate --robot {folder} --case all --out {folder.name}-run; "
+        f"ftsmc compare --robot {folder} --out {folder.name}-compare; "
+        f"ftsmc export --robot {folder} --bake --out {folder.name}-fw")
+    return folder
+
+
+def tuned_ids(folder: Path) -> list[str]:
+    from ftsmc.runtime.tune import ALL
+    return [c for c in ALL if (Path(folder) / TUNING / f"{c}.json").is_file()]
+
+
+def _record(folder: Path, cid: str) -> dict | None:
+    p = Path(folder) / TUNING / f"{cid}.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
+                scheduler: str | None = None, seed: int = 0, say=print) -> list:
+    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario."""
+    from ftsmc.runtime import robot as robot_mod, scenario, tune
+    folder = Path(folder)
+    marker = read_marker(folder)
+    if marker is None:
+        raise FolderError(f"--robot {folder}: not a robot folder made by ftsmc new (no {MARKER})")
+    ids = list(tune.ALL) if controller == "all" else [controller]
+    for cid in ids:
+        if cid not in tune.SPACE:
+            raise FolderError(f"--controller must be one of {', '.join(tune.SPACE)} or all (got {cid!r})")
+    if isinstance(workers, int) and workers < 0:
+        raise FolderError(f"--workers must be >= 0 (got {workers})")
+    tune.require_optuna()
+    robot = robot_mod.from_folder(folder)
+    scen = scenario.load(robot=robot)
+    outcomes = []
+    with _executor(scen, workers, scheduler) as evaluator:
+        for cid in ids:
+            t0 = time.perf_counter()
+            try:
+                o = tune.run(scen, cid, folder / TUNING, trials, seed, evaluator,
+                             progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"))
+            except tune.TuneError as e:
+                if controller != "all":
+                    raise
+                say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
+                continue
+            rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1)}
+            _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
+            outcomes.append(o)
+            say(f"tune {cid}: {o.comment()}")
+    tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
+    _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
+    _report(folder, marker, robot, tuned, outcomes)
+    _write_marker(folder, marker)
+    return outcomes
+
+
+class _executor:
+    """The campaign executor's Dask cluster for the trials (``workers`` 0: in this process)."""
+
+    def __init__(self, scen, workers, scheduler):
+        self.scen, self.workers, self.scheduler = scen, workers, scheduler
+        self.client = self.cluster = None
+
+    def __enter__(self):
+        from ftsmc.runtime import tune
+        if self.workers == 0 and self.scheduler is None:
+            return None
+        from ftsmc.runtime.campaign import execute
+        distributed = execute.require("distributed")
+        if self.scheduler is not None:
+            self.client = distributed.Client(self.scheduler)
+        else:
+            import os
+            self.cluster = execute.local_cluster(self.workers or os.cpu_count() or 1)
+            self.client = distributed.Client(self.cluster)
+        return tune.dask_evaluator(self.scen, self.client)
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        return False
+
+
+def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> None:
+    """tuning/report.md (every tuned controller, the settling-time bounds of the tuned proposed
+    gains) and tuning/front.png."""
+    from ftsmc.derive import bounds
+    from ftsmc.runtime import scenario, tune
+    scen = scenario.load(robot=robot)
+    L = [f"# Tuning of {robot.name}", "", "SPEC §11: minimise the worst settling time (1e-3 rad) over the five cases "
+         "and the chattering (high-pass RMS of tau / tau_max), subject to the gain conditions, peak |tau_i| <= "
+         f"{tune.TORQUE_MARGIN} tau_max,i and every case settling; Optuna's TPE (seeded), the same number of "
+         "trials for each controller; chosen: the fastest feasible point, checked over the full horizon.", "",
+         "| controller | trials (feasible) | worst settling (s) | peak / limit | chattering | gains |",
+         "|---|---:|---:|---:|---:|---|"]
+    for cid, r in tuned.items():
+        c = r["check"]
+        L.append(f"| {cid} | {r['trials']} ({r['feasible_trials']}) | {c['settling']:.3g} | "
+                 f"{c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} | {c['chatter']:.3g} | "
+                 + ", ".join(f"{k} = {v:.4g}" for k, v in sorted(r["gains"].items())) + " |")
+    gains, n = bounds.scenario_gains(scen)
+    d = bounds.design(gains, n)
+    L += ["", f"Settling-time bounds of the proposed gains (SPEC §4, `settling-time design --robot {folder}`; "
+          f"reaching with rho_min = {d.reaching.rho_min:g}):",
+          "", f"- reaching: T = {d.reach.T_classical:.4g} s (least {d.reach.T_least:.4g} s)",
+          f"- sliding: T_s = {d.slide.Ts_closed:.4g} s (exact worst case {d.slide.Ts_exact:.4g} s)",
+          f"- total (without the observer stage): {d.total_classical:.4g} s (least {d.total_least:.4g} s)"]
+    if "proposed" in tuned:
+        L.append(f"- observed worst settling of the tuned proposed law: {tuned['proposed']['check']['settling']:.4g} s")
+    L.append("")
+    _own(folder, marker, f"{TUNING}/report.md", "\n".join(L).encode())
+    if outcomes:
+        import tempfile
+        with tempfile.TemporaryDirectory() as tmp:
+            tune.front_figure(outcomes, Path(tmp) / "front.png")
+            _own(folder, marker, f"{TUNING}/front.png", (Path(tmp) / "front.png").read_bytes())
+
+
+# --- command line ------------------------------------------------------------------------------
+def register(sub) -> None:
+    p = sub.add_parser("new", help="make a robot folder from a URDF: model, scenario (SPEC §11), tuned gains")
+    p.add_argument("folder", metavar="DIR", help="the robot's folder (new, empty, or one ftsmc new made)")
+    p.add_argument("--urdf", required=True, metavar="FILE", help="the robot's URDF")
+    p.add_argument("--name", default=None, help="model name (default: the URDF's robot name)")
+    p.add_argument("--tip", default=None, metavar="LINK", help="tip link of the chain")
+    p.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="hold a joint fixed (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="hand-set scenario values over the rules' (e.g. limits.tau_max=[...]; repeatable)")
+    p.add_argument("--scenario", default=None, metavar="FILE", help="hand-set scenario values from a TOML file")
+    p.add_argument("--no-tune", action="store_true", help="keep the paper's gains (tune later with ftsmc tune)")
+    _tune_args(p)
+    p.set_defaults(run=_run_new)
+    t = sub.add_parser("tune", help="choose a robot folder's gains by closed loops (SPEC §11, Optuna)")
+    t.add_argument("--robot", required=True, metavar="DIR", help="a robot folder made by ftsmc new")
+    t.add_argument("--controller", default="all", help="a controller id of SPEC §6, or all (default)")
+    _tune_args(t)
+    t.set_defaults(run=_run_tune)
+
+
+def _tune_args(p) -> None:
+    p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"trials per controller (default {DEFAULT_TRIALS})")
+    p.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core; 0: in process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask cluster, e.g. tcp://host:8786")
+
+
+def _lock(items) -> dict:
+    out = {}
+    for item in items:
+        joint, sep, val = item.partition("=")
+        try:
+            out[joint] = float(val) if sep and joint else float("x")
+        except ValueError:
+            raise FolderError(f"--lock must look like JOINT=VALUE with a number (got {item!r})") from None
+    return out
+
+
+def _hand_set(args) -> dict:
+    """--scenario FILE and --set KEY=VALUE as TOML data (the hand-set values of the scenario)."""
+    from ftsmc.runtime import scenario
+    data = scenario.read(args.scenario) if args.scenario else {}
+    return scenario.apply_overrides(data, args.set)
+
+
+def _run_new(args) -> int:
+    new(args.folder, args.urdf, args.name, args.tip, _lock(args.lock), _hand_set(args), not args.no_tune, args.trials,
+        args.workers, args.scheduler, say=lambda m: print(m, flush=True))
+    return 0
+
+
+def _run_tune(args) -> int:
+    tune_folder(args.robot, args.controller, args.trials, args.workers, args.scheduler,
+                say=lambda m: print(m, file=sys.stderr, flush=True))
+    return 0

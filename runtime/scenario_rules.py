@@ -1,0 +1,285 @@
+"""SPEC §11: a robot's scenario made from its URDF and generated model, by rules a user can read.
+
+:func:`make` computes every choice (centre, reference, cases, true plant, friction, disturbance,
+limits) and the number that justified it; :func:`render` writes them as a commented TOML, with
+the gains (the paper's until ``ftsmc tune`` chose them) and any hand-set overrides marked as such.
+NumPy and the generated functions only (no SymPy). Deterministic: the same model gives the same file.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kinematics
+from .robot import Robot
+from .scenario import ScenarioError, default_data, parse
+
+MARGIN = 0.10                 # of each joint's range, kept free around the reference
+MIN_CONDITIONING = 0.05       # sigma_min / sigma_max of the tip Jacobian, at q_c and along the reference
+AMPLITUDE = 0.4               # rad (revolute) or share of the range / pi (prismatic): the reference's target
+FREQS = (1.0, 0.8, 1.2, 0.9, 1.3, 1.5, 1.1, 0.7, 1.4, 0.6, 1.6, 0.75, 1.25, 0.85, 1.35, 0.95)   # rad/s, distinct
+PLANT_SCALES = (1.1, 1.15, 0.9, 1.2, 0.85, 1.3, 1.05, 0.95)   # true/nominal per body, in 0.85-1.3
+ACCEL = 1.5                   # N m per kg m^2: friction and disturbance change q'' by about 1-2 rad/s^2
+CASE_ERRORS = (0.2, 0.1, 0.15, 0.05, 0.2)     # rad per joint (prismatic: the same share of the range / pi)
+CASE_SIGNS = (lambda j: 1, lambda j: (-1) ** j, lambda j: -1, lambda j: (1, -1, -1, 1)[j % 4], lambda j: (-1) ** (j // 2))
+CASE_SPEEDS = (0.0, 0.1, -0.1, 0.15, 0.0)     # q'(0), rad/s (alternating sign over the joints for cases 2, 4)
+GOOD = 2.0                    # a centre is taken once its worst conditioning is GOOD x MIN_CONDITIONING
+CANDIDATES = 400              # seeded centres tried, from the middle of the ranges outwards
+TIME_POINTS = 200             # along the reference, for the conditioning check
+DEFAULT_VELOCITY = 1.0        # rad/s (m/s) where a URDF joint has no <limit velocity>
+HORIZON, H = 10.0, 2e-4
+
+
+@dataclass
+class Choices:
+    """Every number of the scenario and why (``why``: key -> comment)."""
+
+    robot: Robot
+    q_c: np.ndarray
+    amp: np.ndarray
+    freq: np.ndarray
+    cases: list = field(default_factory=list)
+    scale: dict = field(default_factory=dict)
+    accel: np.ndarray = None
+    inertia: np.ndarray = None
+    tau_max: list = field(default_factory=list)
+    why: dict = field(default_factory=dict)
+    conditioning: tuple = (0.0, 0.0)          # at q_c, worst along the reference
+    notes: list = field(default_factory=list)
+
+
+def _ranges(robot: Robot, why: dict, notes: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    lim = robot.limits
+    lo, hi, vel = [], [], []
+    for j, name in enumerate(robot.joints):
+        a, b = lim.get("lower", [None] * robot.n)[j], lim.get("upper", [None] * robot.n)[j]
+        if a is None or b is None or b <= a:
+            a, b = -math.pi, math.pi
+            notes.append(f"joint {name}: no position limits (continuous): the centre is chosen in [-pi, pi]")
+        v = lim.get("velocity", [None] * robot.n)[j]
+        if v is None or not v > 0:
+            v = DEFAULT_VELOCITY
+            notes.append(f"joint {name}: no <limit velocity>: {DEFAULT_VELOCITY:g} assumed")
+        lo.append(a), hi.append(b), vel.append(v)
+    return np.array(lo), np.array(hi), np.array(vel)
+
+
+def _efforts(robot: Robot, tau_max) -> list[float]:
+    if tau_max is not None:
+        if len(tau_max) != robot.n:
+            raise ScenarioError(f"limits.tau_max must be a list of {robot.n} numbers (got {tau_max!r})")
+        return [float(v) for v in tau_max]
+    effort = robot.limits.get("effort", [None] * robot.n)
+    for j, e in enumerate(effort):
+        if e is None:
+            raise ScenarioError(f"joint {robot.joints[j]} has no <limit effort> in the URDF: give the actuator "
+                                f"limits with --set \"limits.tau_max=[...]\" ({robot.n} values, N m)")
+    return [float(e) for e in effort]
+
+
+def _amplitudes(q_c, lo_m, hi_m, vel, freq, target) -> np.ndarray:
+    return np.maximum(np.minimum.reduce([target, q_c - lo_m, hi_m - q_c, 0.5 * vel / freq]), 0.0)
+
+
+def _worst_conditioning(robot, q_c, amp, freq, rows, rank) -> float:
+    t = np.linspace(0.0, HORIZON, TIME_POINTS)
+    return min(kinematics.conditioning(robot, q_c + amp * np.sin(freq * tk), rows, rank) for tk in t)
+
+
+def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
+    """The choices of SPEC §11 for ``robot`` (a URDF model with controllers)."""
+    if not robot.is_urdf:
+        raise ScenarioError(f"robot {robot.name} is planar: SPEC §11 scenarios are made for URDF robots")
+    why, notes = {}, []
+    n = robot.n
+    lo, hi, vel = _ranges(robot, why, notes)
+    span = hi - lo
+    lo_m, hi_m = lo + MARGIN * span, hi - MARGIN * span
+    prismatic = np.array([j["type"] == "prismatic" for j in robot.entry["chain"]])
+    target = np.where(prismatic, AMPLITUDE / math.pi * span, AMPLITUDE)
+    freq = np.array([FREQS[i % len(FREQS)] * (1 + 0.01 * (i // len(FREQS))) for i in range(n)])
+    rows = kinematics.rows_for(robot)
+    rank = kinematics.generic_rank(robot, rows)
+    rng = np.random.default_rng(seed)
+    mid, half = (lo_m + hi_m) / 2, (hi_m - lo_m) / 2
+    candidates = [mid + k / CANDIDATES * rng.uniform(-1, 1, n) * half for k in range(CANDIDATES + 1)]
+    best = None                                     # the nearest to the middle of the ranges that is
+    for q_c in candidates:                          # well conditioned (2x the need), else the best seen
+        c0 = kinematics.conditioning(robot, q_c, rows, rank)
+        if c0 < GOOD * MIN_CONDITIONING and best is not None:
+            continue
+        amp = _amplitudes(q_c, lo_m, hi_m, vel, freq, target)
+        worst = min(c0, _worst_conditioning(robot, q_c, amp, freq, rows, rank))
+        if best is None or worst > best[0]:
+            best = (worst, q_c, amp, c0)
+        if worst >= GOOD * MIN_CONDITIONING:
+            break
+    worst, q_c, amp, c0 = best
+    if worst < MIN_CONDITIONING:
+        raise ScenarioError(f"robot {robot.name}: no centre inside the limits keeps the tip Jacobian's sigma_min/"
+                            f"sigma_max >= {MIN_CONDITIONING} along the reference (best {worst:.3g} of "
+                            f"{len(candidates)} tried)")
+    what = "6 x n" if rows.stop == 6 else "translational 3 x n"
+    why["reference"] = (f"q_c: of {len(candidates)} seeded centres inside the limits with a {MARGIN:.0%} margin, "
+                        f"drawn from the middle of the ranges outwards, the first whose {what} tip Jacobian (rank {rank}) keeps "
+                        f"sigma_{rank}/sigma_max >= {GOOD * MIN_CONDITIONING:g} along the reference (else the best): "
+                        f"{c0:.3g} at q_c, >= {worst:.3g} along it (needed >= {MIN_CONDITIONING})")
+    why["amplitude"] = (f"A_i = min({AMPLITUDE} rad, room to the limits minus the margin, half the velocity "
+                        f"limit / w_i); w_i distinct")
+    out = Choices(robot, q_c, amp, freq, why=why, notes=notes, conditioning=(c0, worst))
+    out.tau_max = _efforts(robot, tau_max)
+    p_nom = np.array([robot.defaults[e] for e in robot.entries("dynamics_mass", "p_arm")])
+    out.inertia = np.diag(np.asarray(robot.casadi("dynamics_mass")(q_c, p_nom).full(), float)).copy()
+    out.accel = ACCEL * out.inertia
+    out.scale = {b: PLANT_SCALES[k % len(PLANT_SCALES)] for k, b in enumerate(robot.bodies())}
+    dq_ref0 = amp * freq
+    for k, (mag, sign, speed) in enumerate(zip(CASE_ERRORS, CASE_SIGNS, CASE_SPEEDS)):
+        e = np.array([sign(j) * (mag / math.pi * span[j] if prismatic[j] else mag) for j in range(n)])
+        e = np.clip(e, 0.9 * (lo - q_c), 0.9 * (hi - q_c))           # q(0) inside the limits
+        dq = np.array([speed * (-1) ** j if k in (1, 3) else speed for j in range(n)])
+        out.cases.append((q_c + e, dq))
+    why["cases"] = (f"q(0) = qd(0) + errors of {min(CASE_ERRORS)}-{max(CASE_ERRORS)} rad per joint "
+                    f"(prismatic: the same share of the range / pi), signs varied; qd'(0) = w A = "
+                    f"{_fmt_list(dq_ref0)}")
+    return out
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    v = float(v)
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    text = f"{v:.6g}"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _fmt_list(v) -> str:
+    return _fmt([float(x) for x in v])
+
+
+class _Doc:
+    """An ordered TOML document: tables of (key, value, comment), each with comment lines above."""
+
+    def __init__(self):
+        self.tables: list[tuple[str | None, list[str], list[list]]] = []
+
+    def table(self, name: str | None, *comments: str) -> "_Doc":
+        self.tables.append((name, list(comments), []))
+        return self
+
+    def set(self, key: str, value, comment: str = "") -> "_Doc":
+        self.tables[-1][2].append([key, value, comment])
+        return self
+
+    def override(self, over: dict) -> None:
+        """Hand-set values replace the rules' in place, each line saying so."""
+        for path in _paths(over):
+            *tbl, key = path.split(".")
+            name = ".".join(tbl) or None
+            value = _get(over, path)
+            for tname, _, items in self.tables:
+                if tname == name:
+                    for item in items:
+                        if item[0] == key:
+                            item[1], item[2] = value, f"hand-set (the rule gave {_fmt(item[1])})"
+                            break
+                    else:
+                        items.append([key, value, "hand-set"])
+                    break
+            else:
+                self.table(name).set(key, value, "hand-set")
+
+    def text(self, cases: list, cases_comment: str) -> str:
+        out = []
+        for name, comments, items in self.tables:
+            out += [f"# {c}" for c in comments]
+            if name is not None:
+                out.append(f"[{name}]")
+            out += [f"{k} = {_fmt(v)}" + (f"    # {c}" if c else "") for k, v, c in items]
+            out.append("")
+        out.append(f"# {cases_comment}")
+        for q0, dq0, comment in cases:
+            out += ["[[cases]]" + (f"    # {comment}" if comment else ""), f"q0 = {_fmt_list(q0)}", f"dq0 = {_fmt_list(dq0)}"]
+        return "\n".join(out) + "\n"
+
+
+def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, overrides: dict | None = None) -> str:
+    """The scenario TOML: every choice with its reason. ``gains``: {"gains": {...}, "controllers":
+    {cid: {...}}} (default: the paper's, default.toml); ``tuned``: {cid: comment} for the ones
+    ``ftsmc tune`` chose; ``overrides``: hand-set TOML data that replaces the rules' values, each
+    line marked as such. The result is checked by parsing it."""
+    r, n, a = ch.robot, ch.robot.n, ch.accel
+    base = default_data()
+    g = gains or {"gains": base["gains"], "controllers": base["controllers"]}
+    tuned = tuned or {}
+    d = _Doc()
+    d.table(None, f"Scenario of {r.name} ({n} joints), made by ftsmc from its URDF by the rules of SPEC §11",
+            "(runtime/scenario_rules.py). Joint order = chain order = trajectory.csv columns:",
+            "  " + ", ".join(r.joints),
+            "Values marked 'hand-set' replace the rules'. Put your own changes in a file given with",
+            "--scenario (merged over this one): ftsmc tune rewrites this file.")
+    d.set("name", r.name).set("model", r.name).set("horizon", HORIZON, "s")
+    d.set("h", H, "controller/observer sample time and plant RK4 step, s").set("log_every", 10)
+    d.set("settle_tol", 1e-3, "rad")
+    d.table("nominal", "Inertial parameters: the URDF's (manifest defaults), each body's 10 entries times its",
+            "factor in [<section>.scale] (a density change: same centre of mass, physically consistent).",
+            "[nominal]: what the controller knows, the URDF as it is.").set("g", 9.81)
+    d.table("plant", "The true plant: every body scaled by a stated factor in 0.85-1.3. Friction and",
+            f"disturbance sized by each joint's inertia, diag N0(q_c) = {_fmt_list(ch.inertia)} kg m^2 (kg for",
+            f"prismatic joints), times {ACCEL} N m per kg m^2: each changes q'' by about 1-2 rad/s^2.")
+    d.set("g", 9.81).set("Fc", list(a), "Coulomb, N m (N)").set("vs", 0.05, "rad/s")
+    d.set("Fv", list(a / ACCEL), "viscous, N m s/rad: diag N0 per rad/s")
+    d.table("plant.scale")
+    for b, f in ch.scale.items():
+        d.set(b, f)
+    d.table("limits").set("tau_max", ch.tau_max, "URDF <limit effort> per joint, N m (N)")
+    d.table("disturbance", "Sums of sinusoids per joint: x_i(t) = offset_i + sum_j (sin_ij sin(freq_ij t) + "
+            "cos_ij cos(freq_ij t)).", "tau_d: a bias and two tones (2 and 3 rad/s) per joint, sized like the friction.")
+    d.set("offset", list(a / 2)).set("freq", [[2.0, 3.0]] * n)
+    d.set("sin", [[float(x), 0.0] for x in a]).set("cos", [[0.0, float(x) / 2] for x in a])
+    d.table("reference", f"qd_i = q_c,i + A_i sin(w_i t). {ch.why['reference']}.", f"{ch.why['amplitude']}.",
+            *[f"note: {x}" for x in ch.notes])
+    d.set("offset", list(ch.q_c)).set("freq", [[float(w)] for w in ch.freq])
+    d.set("sin", [[float(x)] for x in ch.amp]).set("cos", [[0.0]] * n)
+    d.table("gains", "Gains: " + ("chosen by ftsmc tune (SPEC §11; the record is in tuning/)." if tuned else
+                                  "the paper's (SPEC §5) until ftsmc tune chooses them (SPEC §11)."),
+            *([f"proposed: {tuned['proposed']}"] if "proposed" in tuned else []))
+    for k, v in g["gains"].items():
+        d.set(k, v)
+    for cid, tbl in g["controllers"].items():
+        d.table(f"controllers.{cid}", *([f"{cid}: {tuned[cid]}"] if cid in tuned else []))
+        for k, v in tbl.items():
+            d.set(k, v)
+    over = dict(overrides or {})
+    cases = [(q0, dq0, "") for q0, dq0 in ch.cases]
+    cases_comment = f"Five initial states: {ch.why['cases']}."
+    if "cases" in over:
+        cases = [(c["q0"], c["dq0"], "hand-set") for c in over.pop("cases")]
+        cases_comment = "Initial states: hand-set."
+    d.override(over)
+    text = d.text(cases, cases_comment)
+    import tomllib
+    parse(tomllib.loads(text), r)                     # the file must be a valid scenario of the robot
+    return text
+
+
+def _paths(d: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k, v in d.items():
+        out += _paths(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+    return out
+
+
+def _get(d, path):
+    for part in path.split("."):
+        d = d[part]
+    return d

@@ -1,0 +1,277 @@
+"""``ftsmc tune`` (SPEC §11): a controller's gains chosen by closed loops, with Optuna.
+
+Objectives, over the scenario's five cases: the worst settling time (1e-3 rad; a case that does not
+settle counts as twice the horizon) and the chattering (high-pass RMS of tau, as a share of each
+joint's limit). Constraints (Optuna's ``constraints_func``, feasible when <= 0): the manifest's gain
+conditions, peak |tau_i| <= 0.8 tau_max,i, every case settling before the horizon. The sampler is
+Optuna's multi-objective TPE, seeded; trials are asked in fixed batches and told in the order they
+were asked, so a study depends on its seed alone, not on how many workers evaluated it. The study
+lives in a journal file (resumable: a rerun continues it). Trials run as closed loops on the
+campaign executor's Dask cluster (runtime.campaign.execute). The chosen point is the fastest of
+the feasible front, checked again over the full horizon.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import files, metrics
+from .problem import CONTROLLER_IDS, SimulationError, check_conditions, controller_gains
+from .scenario import Scenario, parse
+from .simulate import simulate
+
+INSTALL = "tuning needs Optuna: pip install 'ftsmc[tune]'"
+TORQUE_MARGIN = 0.8          # peak |tau_i| <= TORQUE_MARGIN tau_max,i
+TRIAL_HORIZON = 5.0          # s: trials run this long (settling ~1 s); the chosen point is checked over the full horizon
+BATCH = 8                    # trials asked at once (fixed: the study must not depend on the workers)
+OBSERVER = ("k1", "k2", "k4", "k5")      # scaled together by "k_obs" (the FTDO's ratios are kept)
+
+# Searched parameters per controller: name -> (low, high); log-uniform. Every gain acts on the
+# commanded acceleration u (tau = N0 u + ...), so the ranges do not depend on the robot's size.
+_REACH = {"kap1": (1.0, 100.0), "kap2": (0.5, 50.0)}
+_SURF = {"lam1": (0.2, 5.0), "lam2": (0.05, 1.0)}
+SPACE = {
+    "proposed": {**_SURF, **_REACH, "k3": (5.0, 200.0), "rho": (5.0, 1000.0), "k_obs": (0.25, 4.0)},
+    "ftdo": {**_SURF, **_REACH, "k3": (5.0, 500.0), "k_obs": (0.25, 4.0)},
+    "sto": {**_SURF, **_REACH, "k3": (5.0, 500.0), "k1": (5.0, 100.0)},
+    "ndo": {**_SURF, **_REACH, "L": (10.0, 2000.0)},
+    "nftsmc": {"d1": (0.2, 5.0), "d2": (0.05, 1.0), "ks": (1.0, 100.0), "kw": (0.5, 100.0)},
+    "ftntsmc": {"beta": (0.5, 20.0), **_REACH, "kw": (0.1, 100.0)},
+    "ntsmc": {"beta": (0.5, 20.0), "kw": (0.5, 100.0)},
+}
+
+
+class TuneError(ValueError):
+    """Bad tuning input (one line, naming the option)."""
+
+
+def require_optuna():
+    try:
+        import optuna
+    except ImportError:
+        raise TuneError(INSTALL) from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def gains_of(scen: Scenario, cid: str, params: dict) -> dict[str, float]:
+    """The gains a trial's parameters set (``rho``: rho0 and rho1; ``k_obs``: k1, k2, k4, k5 times
+    the factor, from the scenario's values)."""
+    base = scen.controller_values(cid)
+    out = {}
+    for name, v in params.items():
+        if name == "rho":
+            out.update(rho0=v, rho1=v)
+        elif name == "k_obs":
+            out.update({k: base[k] * v for k in OBSERVER})
+        else:
+            out[name] = v
+    return out
+
+
+def with_gains(scen: Scenario, cid: str, gains: dict) -> Scenario:
+    """``scen`` with ``gains`` in [gains] (proposed) or [controllers.cid] (the others)."""
+    raw = {k: v for k, v in scen.raw.items()}
+    if cid == "proposed":
+        raw["gains"] = {**raw["gains"], **gains}
+    else:
+        raw["controllers"] = {**raw.get("controllers", {}), cid: {**raw.get("controllers", {}).get(cid, {}), **gains}}
+    return parse(raw, scen.robot)
+
+
+def evaluate(scen: Scenario, cid: str, gains: dict, horizon: float | None = None) -> dict:
+    """The closed loops of one trial: objectives and constraints (see the module docstring). Stops
+    at the first case that diverges or does not settle (the trial is infeasible either way)."""
+    s = with_gains(scen, cid, gains)
+    s = s.replace(log_every=1, horizon=horizon or s.horizon)
+    try:
+        check_conditions(s.robot.function(f"{cid}_step"), s.controller_values(cid))
+        conditions = 0.0
+    except ValueError:
+        conditions = 1.0
+    lim = np.asarray(s.tau_max, float)
+    out = {"settling": 0.0, "chatter": 0.0, "peak_ratio": 0.0, "unsettled": 0, "conditions": conditions,
+           "cases": 0}
+    if conditions > 0:
+        out.update(settling=2 * s.horizon, unsettled=len(s.cases))
+        return out
+    for case in range(1, len(s.cases) + 1):
+        try:
+            traj = simulate(s, cid, case)
+        except SimulationError:
+            out.update(settling=2 * s.horizon, unsettled=len(s.cases) - case + 1, diverged=True)
+            return out
+        m = metrics.compute(traj, s.settle_tol, controller_gains(s, cid), lim)
+        out["cases"] = case
+        peak = np.asarray(m["peak_tau"], float)
+        finite = np.isfinite(lim)
+        out["peak_ratio"] = max(out["peak_ratio"], float(np.max(peak[finite] / (TORQUE_MARGIN * lim[finite]), initial=0.0)))
+        scale = np.where(finite, lim, np.maximum(peak, 1e-9))
+        out["chatter"] = max(out["chatter"], float(np.max(np.asarray(m["chattering_hp"], float) / scale)))
+        if None in m["settling_time"]:
+            out.update(settling=2 * s.horizon, unsettled=len(s.cases) - case + 1)
+            return out
+        out["settling"] = max(out["settling"], max(m["settling_time"]))
+    return out
+
+
+CONSTRAINTS = ("gain_conditions", "torque_margin", "unsettled_cases")
+
+
+def constraints(result: dict) -> list[float]:
+    """Optuna constraints, in CONSTRAINTS order (feasible when every value is <= 0)."""
+    return [result["conditions"], result["peak_ratio"] - 1.0, float(result["unsettled"])]
+
+
+def feasible(result: dict) -> bool:
+    return all(c <= 0 for c in constraints(result))
+
+
+@dataclass
+class Outcome:
+    """What a tuning chose: the gains, their trial's result, the full-horizon check, the study size."""
+
+    controller: str
+    gains: dict
+    result: dict
+    check: dict
+    trials: int
+    feasible_trials: int
+    front: list
+
+    def comment(self) -> str:
+        r = self.check
+        return (f"tuned over {self.trials} trials ({self.feasible_trials} feasible): worst settling "
+                f"{r['settling']:.3g} s, peak {r['peak_ratio'] * TORQUE_MARGIN:.0%} of the limit")
+
+
+def _study(optuna, path: Path, cid: str, seed: int):
+    storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    sampler = optuna.samplers.TPESampler(seed=seed, constant_liar=True)      # constraints: Trial.set_constraint
+    return optuna.create_study(study_name=cid, storage=storage, sampler=sampler, load_if_exists=True,
+                               directions=["minimize", "minimize"])
+
+
+def _suggest(trial, space: dict) -> dict:
+    return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
+
+
+# The second start point: the scenario's gains with these factors (what hand-tuning the shipped
+# robots found: a faster reaching law, an AFTDO adaptation fast enough for friction reversals).
+BOLD = {"kap1": 2.5, "kap2": 1.0, "rho": 10.0, "k3": 3.0, "L": 3.0, "kw": 1.7, "ks": 2.5}
+
+
+def starts(scen: Scenario, cid: str, space: dict) -> list[dict]:
+    """The first trials: the scenario's current gains, and the same with :data:`BOLD`'s factors
+    (clipped into the space)."""
+    v = scen.controller_values(cid)
+    now = {k: v["rho0"] if k == "rho" else (1.0 if k == "k_obs" else v[k]) for k in space}
+    bold = {k: x * BOLD.get(k, 1.0) for k, x in now.items()}
+    return [{k: float(min(max(x, space[k][0]), space[k][1])) for k, x in p.items()} for p in (now, bold)]
+
+
+def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0, evaluator=None,
+        progress=None) -> Outcome:
+    """Tune ``cid`` on ``scen``: a study of ``trials`` trials in ``folder/<cid>.journal`` (a rerun
+    continues it up to ``trials``), each over min(horizon, TRIAL_HORIZON), then the fastest feasible
+    point of the front, checked over the full horizon. ``evaluator(list of (cid, gains, horizon))
+    -> list of results`` runs a batch (default: in this process)."""
+    optuna = require_optuna()
+    if cid not in SPACE:
+        raise TuneError(f"--controller must be one of {', '.join(SPACE)} or all (got {cid!r})")
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise TuneError(f"--trials must be an integer >= 1 (got {trials!r})")
+    space = SPACE[cid]
+    folder.mkdir(parents=True, exist_ok=True)
+    study = _study(optuna, folder / f"{cid}.journal", cid, seed)
+    for t in study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.RUNNING]):
+        study.tell(t.number, state=optuna.trial.TrialState.FAIL)          # killed mid-trial: asked again
+    done = lambda: len(study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]))   # noqa: E731
+    if not study.trials:
+        for p in starts(scen, cid, space):
+            study.enqueue_trial(p)
+    evaluator = evaluator or (lambda batch: [evaluate(scen, *job) for job in batch])
+    horizon = min(scen.horizon, TRIAL_HORIZON)
+    while done() < trials:
+        asked = [study.ask() for _ in range(min(BATCH, trials - done()))]
+        params = [_suggest(t, space) for t in asked]
+        results = evaluator([(cid, gains_of(scen, cid, p), horizon) for p in params])
+        for t, r in zip(asked, results):                                  # in the order asked
+            for name, value in zip(CONSTRAINTS, constraints(r)):
+                t.set_constraint(name, value)
+            t.set_user_attr("result", r)
+            study.tell(t, [r["settling"], r["chatter"]])
+        if progress:
+            progress(done(), trials)
+    complete = study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE])
+    ok = sorted((t for t in complete if feasible(t.user_attrs["result"])), key=lambda t: t.values[0])
+    front = [{"settling": t.values[0], "chatter": t.values[1], "feasible": feasible(t.user_attrs["result"]),
+              "params": t.params} for t in complete]
+    for t in ok:                                   # the fastest feasible point that holds over the horizon
+        gains = gains_of(scen, cid, t.params)
+        check = evaluate(scen, cid, gains)
+        if feasible(check):
+            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front)
+    best = min(complete, key=lambda t: (t.user_attrs["result"]["unsettled"], t.values[0]))
+    raise TuneError(f"tune {cid}: none of {len(complete)} trials settles every case within "
+                    f"{TORQUE_MARGIN:.0%} of the torque limits (best: {best.user_attrs['result']['unsettled']} "
+                    f"case(s) unsettled, peak {best.user_attrs['result']['peak_ratio'] * TORQUE_MARGIN:.0%} of a "
+                    "limit); raise --trials, or the limits (limits.tau_max)")
+
+
+def dask_evaluator(scen: Scenario, client):
+    """A batch evaluator on a Dask client: one task per trial, results in the order given."""
+    shared = client.scatter(scen, broadcast=True)
+
+    def evaluator(batch):
+        futures = [client.submit(evaluate, shared, c, g, hz, pure=False) for c, g, hz in batch]
+        return client.gather(futures)
+    return evaluator
+
+
+def front_figure(outcomes: list[Outcome], path: Path) -> None:
+    """Settling time against chattering of every trial, per controller; the chosen points marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=110)
+    for k, o in enumerate(outcomes):
+        color = f"C{k}"
+        pts = np.array([[p["chatter"], p["settling"]] for p in o.front if p["feasible"]])
+        bad = np.array([[p["chatter"], p["settling"]] for p in o.front if not p["feasible"]])
+        if len(bad):
+            ax.scatter(bad[:, 0], bad[:, 1], s=10, marker="x", color=color, alpha=0.35)
+        if len(pts):
+            ax.scatter(pts[:, 0], pts[:, 1], s=16, color=color, label=f"{o.controller} (feasible)")
+        ax.scatter([o.result["chatter"]], [o.result["settling"]], s=120, marker="*", color=color,
+                   edgecolor="black", zorder=5)
+    ax.set_xscale("symlog", linthresh=1e-4)
+    ax.set_yscale("log")
+    ax.set_xlabel("chattering: high-pass RMS of tau / tau_max (max over joints and cases)")
+    ax.set_ylabel("worst settling time over the cases (s)")
+    ax.set_title("ftsmc tune: trials (x infeasible, dots feasible, star chosen)")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    import io
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    files.write_atomic(path, buf.getvalue())
+
+
+def record(o: Outcome) -> dict:
+    """The JSON record of one controller's tuning."""
+    return {"controller": o.controller, "gains": o.gains, "trial": o.result, "check": o.check,
+            "trials": o.trials, "feasible_trials": o.feasible_trials}
+
+
+def load_record(folder: Path, cid: str) -> dict | None:
+    p = folder / f"{cid}.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+ALL = CONTROLLER_IDS
+__all__ = ["SPACE", "run", "evaluate", "Outcome", "TuneError", "front_figure", "record", "dask_evaluator", "ALL"]
