@@ -29,6 +29,13 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def _check_budget(trials, workers) -> None:
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise FolderError(f"--trials must be an integer >= 1 (got {trials!r})")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
+        raise FolderError(f"--workers must be >= 0 (got {workers})")
+
+
 def read_marker(folder: Path) -> dict | None:
     p = Path(folder) / MARKER
     if not p.is_file():
@@ -46,15 +53,21 @@ def _write_marker(folder: Path, marker: dict) -> None:
     files.write_atomic(folder / MARKER, json.dumps(marker, indent=1, sort_keys=True) + "\n")
 
 
-def _own(folder: Path, marker: dict, rel: str, data: bytes) -> None:
-    """Write ``rel`` (atomically) if it is ours: absent, or unchanged since we wrote it."""
-    from ftsmc.runtime import files
+def _check_ours(folder: Path, marker: dict, rel: str) -> None:
+    """``rel`` may be written: absent, or unchanged since ftsmc wrote it."""
     path = folder / rel
     if path.exists():
         known = marker["files"].get(rel)
         if known is None or _sha(path.read_bytes()) != known:
             raise FolderError(f"{path} was not written by ftsmc (or was edited since); move your changes to a "
                               "file given with --scenario, or remove it")
+
+
+def _own(folder: Path, marker: dict, rel: str, data: bytes) -> None:
+    """Write ``rel`` (atomically) if it is ours (:func:`_check_ours`)."""
+    from ftsmc.runtime import files
+    _check_ours(folder, marker, rel)
+    path = folder / rel
     path.parent.mkdir(parents=True, exist_ok=True)
     files.write_atomic(path, data)
     marker["files"][rel] = _sha(data)
@@ -81,12 +94,15 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     from ftsmc.derive import cli as derive_cli
     from ftsmc.derive.robots import from_urdf
     from ftsmc.runtime import files, robot as robot_mod, scenario
+    _check_budget(trials, workers)
     folder = files.out_dir(folder, "DIR")
     overrides = dict(overrides or {})
     scenario.check_keys(overrides)
     marker = read_marker(folder)
     if marker is None and folder.is_dir() and any(folder.iterdir()):
         raise FolderError(f"DIR {folder} is not empty and is not a robot folder (no {MARKER}); choose an empty or new folder")
+    if marker is not None:
+        _check_ours(folder, marker, SCENARIO)
     files.check_writable(folder, "DIR")
     t0 = time.perf_counter()
     model = from_urdf(urdf, name, tip, lock or {})
@@ -94,12 +110,15 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
         say(f"note: {note}")
     say(f"deriving {model.name} ({model.n} joints) with every controller ...")
     rendered = derive_cli.render_all([(model, True)], progress=False)
-    derive_cli.write(rendered, folder)
     marker = marker or {"generator": "ftsmc new", "files": {}}
     marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=overrides)
-    robot = robot_mod.from_folder(folder, "DIR")
     tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
-    _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="ftsmc-new-") as tmp:       # every check before DIR is touched
+        derive_cli.write(rendered, Path(tmp))
+        text = scenario_text(robot_mod.from_folder(tmp, "DIR"), marker, tuned)
+    derive_cli.write(rendered, folder)
+    _own(folder, marker, SCENARIO, text.encode())
     _write_marker(folder, marker)
     say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
         f"({time.perf_counter() - t0:.0f} s)")
@@ -133,9 +152,10 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
     for cid in ids:
         if cid not in tune.SPACE:
             raise FolderError(f"--controller must be one of {', '.join(tune.SPACE)} or all (got {cid!r})")
-    if isinstance(workers, int) and workers < 0:
-        raise FolderError(f"--workers must be >= 0 (got {workers})")
+    _check_budget(trials, workers)
     tune.require_optuna()
+    for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + [f"{TUNING}/{c}.json" for c in ids]:
+        _check_ours(folder, marker, rel)                 # before the long work
     robot = robot_mod.from_folder(folder)
     scen = scenario.load(robot=robot)
     outcomes = []

@@ -120,7 +120,8 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     if worst < MIN_CONDITIONING:
         raise ScenarioError(f"robot {robot.name}: no centre inside the limits keeps the tip Jacobian's sigma_min/"
                             f"sigma_max >= {MIN_CONDITIONING} along the reference (best {worst:.3g} of "
-                            f"{len(candidates)} tried)")
+                            f"{len(candidates)} tried); lock joints that are not the arm's (a gripper) with --lock, "
+                            "or end the chain earlier with --tip")
     what = "6 x n" if rows.stop == 6 else "translational 3 x n"
     why["reference"] = (f"q_c: of {len(candidates)} seeded centres inside the limits with a {MARGIN:.0%} margin, "
                         f"drawn from the middle of the ranges outwards, the first whose {what} tip Jacobian (rank {rank}) keeps "

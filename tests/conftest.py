@@ -173,3 +173,41 @@ def numpy_closed_loop(scen, case=1, amp=1.0, chirp=0.0):
 def numpy_loop():
     """The independent NumPy closed loop of SPEC §5 (proposed controller)."""
     return numpy_closed_loop
+
+
+# An arm of our own: three joints (the last prismatic), an iiwa-style massless base link that
+# carries rotational inertia (its inertia never enters the dynamics), a fixed tool.
+OWN = """<?xml version="1.0"?>
+<robot name="own-arm">
+  <link name="base"><inertial><origin xyz="-0.1 0 0.07"/><mass value="0"/>
+    <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.03"/></inertial></link>
+  <link name="l1"><inertial><origin xyz="0 0 0.15"/><mass value="3.0"/>
+    <inertia ixx="0.03" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.01"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="2.0"/>
+    <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0.05 0 0"/><mass value="0.8"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.002"/></inertial></link>
+  <link name="tool"><inertial><mass value="0.2"/>
+    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
+  <joint name="yaw" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit effort="60" velocity="2" lower="-2.5" upper="2.5"/><dynamics damping="0.1" friction="0.2"/></joint>
+  <joint name="pitch" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/><limit effort="40" velocity="2" lower="-1.5" upper="1.5"/></joint>
+  <joint name="slide" type="prismatic"><parent link="l2"/><child link="l3"/><origin xyz="0.4 0 0"/>
+    <axis xyz="1 0 0"/><limit effort="80" velocity="0.5" lower="0" upper="0.3"/></joint>
+  <joint name="tool_fix" type="fixed"><parent link="l3"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>
+</robot>
+"""
+
+
+@pytest.fixture(scope="session")
+def own_arm(tmp_path_factory):
+    """`ftsmc new` of the arm above without tuning (the paper's gains): (folder, its stdout)."""
+    import subprocess
+    import sys
+    tmp = tmp_path_factory.mktemp("own")
+    (tmp / "own.urdf").write_text(OWN)
+    r = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "new", str(tmp / "arm"), "--urdf",
+                        str(tmp / "own.urdf"), "--no-tune"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    return tmp / "arm", r.stdout

@@ -7,12 +7,13 @@ import os
 import numpy as np
 import pytest
 
-from ftsmc.runtime import build, export
+from ftsmc.runtime import export, robot as robot_mod
 from ftsmc.runtime.bench import firmware as fb
 
 N_SAMPLES = 300           # 0.06 s of case 5 (the largest initial error): the transient
-ROBOTS = ("ur5", "panda")
-# limits low enough to bind on every joint during the transient (SPEC §9), exported into the bundle
+ROBOTS = ("ur5", "panda", "own")       # own: a folder made by ftsmc new (tests/conftest.py's arm)
+# limits low enough to bind on every joint during the transient (SPEC §9), exported into the bundle;
+# the own arm's: half the peak torque of that transient without limits
 LIMITS = {"ur5": [30.0, 50.0, 12.0, 2.0, 1.2, 0.3], "panda": [20.0, 25.0, 20.0, 20.0, 1.0, 1.8, 0.2]}
 
 
@@ -26,12 +27,18 @@ def _need(arm: bool):
 
 
 def _overrides(robot):
-    return [f"limits.tau_max={LIMITS[robot]}"]
+    return [f"limits.tau_max={LIMITS[str(robot)]}"]
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
 def robot(request):
-    return request.param
+    """A shipped robot's name, or the own arm's folder (its limits from an unlimited transient)."""
+    if request.param != "own":
+        return request.param
+    folder = request.getfixturevalue("own_arm")[0]
+    free = fb.record_trajectory(N_SAMPLES, case=5, robot=folder, overrides=["limits.tau_max=[inf, inf, inf]"])
+    LIMITS[str(folder)] = [round(0.5 * float(v), 3) for v in np.abs(np.array(free["tau"])).max(0)]
+    return folder
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +49,7 @@ def traj(robot):
 @pytest.fixture(scope="module")
 def outputs(robot, traj, tmp_path_factory):
     """(precision, target, core) -> parsed harness output, built lazily."""
-    root, made = tmp_path_factory.mktemp(f"fw_{robot}"), {}
+    root, made = tmp_path_factory.mktemp(f"fw_{robot_mod.load(robot).name}"), {}
 
     def get(precision, target="host", core="m4f"):
         key = (precision, target, core)
@@ -60,19 +67,36 @@ def outputs(robot, traj, tmp_path_factory):
     return get
 
 
+def _float_tolerance(robot, traj, ref) -> float:
+    """Twice the input-rounding floor (the double step on float-rounded inputs and parameters,
+    against the host double build's ``ref``) plus 64 float ulps of the largest torque."""
+    rb = robot_mod.load(robot)
+    step, init = rb.casadi("proposed_step"), rb.casadi("proposed_init")
+    f32 = lambda v: np.asarray(v, np.float32).astype(float)   # noqa: E731
+    p, lim = f32(traj["p"]), f32(traj["tau_max"])
+    x = np.asarray(init(f32(traj["q0"]), f32(traj["dq0"]), p).full()).ravel()
+    tau_in = []
+    for i in range(N_SAMPLES):
+        args = [f32(traj[k][i]) for k in ("q", "dq", "qd", "dqd", "ddqd")]
+        tau, x, _, _, _ = (np.asarray(v.full()).ravel() for v in step(*args, x, p, lim))
+        tau_in.append(tau)
+    e_in = np.max(np.abs(np.array(tau_in) - ref))
+    return 2 * e_in + 64 * float(np.spacing(np.float32(np.max(np.abs(ref)))))
+
+
 def test_recorded_loop_saturates_every_joint(robot, traj):
-    tau, lim = np.array(traj["tau"]), np.array(LIMITS[robot])
+    tau, lim = np.array(traj["tau"]), np.array(LIMITS[str(robot)])
     assert np.all(np.abs(tau) <= lim)
     assert np.all((np.abs(tau) == lim).any(axis=0)), "a limit never binds: the test would not exercise SPEC §9"
-    assert list(traj["tau_max"]) == LIMITS[robot]
+    assert list(traj["tau_max"]) == LIMITS[str(robot)]
 
 
 def test_bundle_has_the_robots_sizes_and_limits(robot, tmp_path):
     b = export.export_bundle(tmp_path / "b", "proposed", "float", robot=robot)
     h = (b / "include" / "ftsmc.h").read_text()
-    n = build.manifest()["models"][robot]["n"]
-    effort = build.manifest()["models"][robot]["limits"]["effort"]
-    assert f"#define FTSMC_NQ {n}" in h and f'#define FTSMC_MODEL "{robot}"' in h
+    rb = robot_mod.load(robot)
+    n, effort = rb.n, rb.limits["effort"]
+    assert f"#define FTSMC_NQ {n}" in h and f'#define FTSMC_MODEL "{rb.name}"' in h
     assert all(f"{e!r}f" in (b / "src" / "ftsmc.c").read_text() + h for e in effort)
 
 
@@ -102,22 +126,31 @@ def test_cortex_m4f_float_matches_host_double(robot, traj, outputs):
     twice the input-rounding floor (the double step on float-rounded inputs) plus 64 float ulps
     of the largest torque."""
     _need(arm=True)
-    step = build.load_function(f"{robot}_proposed_step")
-    init = build.load_function(f"{robot}_proposed_init")
-    f32 = lambda v: np.asarray(v, np.float32).astype(float)   # noqa: E731
-    p, lim = f32(traj["p"]), f32(traj["tau_max"])
-    x = np.asarray(init(f32(traj["q0"]), f32(traj["dq0"]), p).full()).ravel()
-    tau_in = []
-    for i in range(N_SAMPLES):
-        args = [f32(traj[k][i]) for k in ("q", "dq", "qd", "dqd", "ddqd")]
-        tau, x, _, _, _ = (np.asarray(v.full()).ravel() for v in step(*args, x, p, lim))
-        tau_in.append(tau)
     ref = outputs("double")[0]["tau"]
-    e_in = np.max(np.abs(np.array(tau_in) - ref))
-    tol = 2 * e_in + 64 * float(np.spacing(np.float32(np.max(np.abs(ref)))))
+    tol = _float_tolerance(robot, traj, ref)
     out, elf = outputs("float", "arm", "m4f")
     assert not out["rc"].any()
     err = np.max(np.abs(out["tau"] - ref))
-    print(f"{robot}: float M4F vs host double max |dtau| = {err:.3g} N m, floor {e_in:.3g}, tolerance {tol:.3g}")
+    print(f"{robot}: float M4F vs host double max |dtau| = {err:.3g} N m, tolerance {tol:.3g}")
     assert err <= tol
     assert fb.double_math_symbols(elf) == []
+
+
+def test_baked_float_firmware_of_a_robot_folder_matches_the_host_double_build(own_arm, tmp_path):
+    """`ftsmc export --robot DIR --bake` (a robot made by ftsmc new): the float baked bundle under
+    QEMU (Cortex-M4F) against the host double build with runtime parameters, over the recorded loop."""
+    _need(arm=True)
+    folder = own_arm[0]
+    tr = fb.record_trajectory(N_SAMPLES, case=5, robot=folder)
+    out = {}
+    for precision, bake, target in (("double", False, "host"), ("float", True, "arm")):
+        b = export.export_bundle(tmp_path / f"{precision}{int(bake)}", "proposed", precision, bake, robot=folder)
+        (b / "harness.c").write_text(fb.harness_c(tr, precision))
+        fb.make(b, target, b / "harness.c", "build")
+        out[precision] = fb.parse_output(fb.run_host(b, "build") if target == "host"
+                                         else fb.run_qemu(fb.arm_elf(b, "build")), precision)
+    ref, got = out["double"]["tau"], out["float"]["tau"]
+    assert not out["float"]["rc"].any() and not out["double"]["rc"].any()
+    assert np.max(np.abs(ref - np.array(tr["tau"])) / np.maximum(1.0, np.abs(ref))) <= 1e-12
+    tol = _float_tolerance(folder, tr, ref)
+    assert np.max(np.abs(got - ref)) <= tol, (np.max(np.abs(got - ref)), tol)

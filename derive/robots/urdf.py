@@ -154,7 +154,7 @@ def _chain_joints(links, parent_of, children, tip, locked):
     if tip is not None:
         if tip not in links:
             raise ModelError(f"--tip {tip}: no link of that name")
-        return [j for j in _path(tip, parent_of) if movable(j)]
+        return [j for j in _path(tip, parent_of) if movable(j)], tip
     leaves = sorted(n for n in links if not children[n])
     chains = {}
     for leaf in leaves:
@@ -167,7 +167,7 @@ def _chain_joints(links, parent_of, children, tip, locked):
     if len(maximal) > 1:
         raise ModelError(f"several tips ({', '.join(sorted(chains[c] for c in maximal))}): choose one with --tip LINK")
     names = set(maximal[0])
-    return [j for j in _path(chains[maximal[0]], parent_of) if j.name in names]
+    return [j for j in _path(chains[maximal[0]], parent_of) if j.name in names], chains[maximal[0]]
 
 
 def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict | None = None) -> RobotModel:
@@ -184,7 +184,7 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
             raise ModelError(f"--lock {jn}: no movable joint of that name")
         if not np.isfinite(v):
             raise ModelError(f"--lock {jn}={v}: the value must be finite")
-    chain_joints = _chain_joints(links, parent_of, children, tip, lock)
+    chain_joints, tip_link = _chain_joints(links, parent_of, children, tip, lock)
     xml_joints = {el.get("name"): el for el in xml.findall("joint")}
     for j in chain_joints:
         check_chain_joint(xml_joints[j.name])
@@ -268,8 +268,8 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     defaults["vs"] = DEFAULT_VS
     model = spatial_model(model_name, names, q, dq, tuple(params), fp, F, chain)
     info = {"source": "urdf", "urdf": f"{model_name}/{model_name}.urdf", "root": root,
-            "tip": tip or chain_joints[-1].child, "locked": {k: float(v) for k, v in sorted(lock.items())},
-            "tip_pose": _pose_json(pose[tip or chain_joints[-1].child]),
+            "tip": tip_link, "locked": {k: float(v) for k, v in sorted(lock.items())},
+            "tip_pose": _pose_json(pose[tip_link]),
             "gravity": [0.0, 0.0, -1.0],
             "chain": [{"joint": j.name, "type": j.type, "body": b.name,
                        "R": [[float(x) for x in row] for row in j.R], "p": [float(x) for x in j.p],
