@@ -150,7 +150,8 @@ class Outcome:
 
 def _study(optuna, path: Path, cid: str, seed: int):
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
-    sampler = optuna.samplers.TPESampler(seed=seed, constant_liar=True)      # constraints: Trial.set_constraint
+    sampler = optuna.samplers.TPESampler(seed=seed, constant_liar=True, multivariate=True,   # constraints:
+                                         n_startup_trials=BATCH)                         # Trial.set_constraint
     return optuna.create_study(study_name=cid, storage=storage, sampler=sampler, load_if_exists=True,
                                directions=["minimize", "minimize"])
 
@@ -159,9 +160,11 @@ def _suggest(trial, space: dict) -> dict:
     return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
 
 
-# The second start point: the scenario's gains with these factors (what hand-tuning the shipped
-# robots found: a faster reaching law, an AFTDO adaptation fast enough for friction reversals).
-BOLD = {"kap1": 2.5, "kap2": 1.0, "rho": 10.0, "k3": 3.0, "L": 3.0, "kw": 1.7, "ks": 2.5}
+# The second start point: the scenario's gains with these factors, per controller (what
+# hand-tuning the shipped robots found: a faster reaching law, an AFTDO adaptation fast enough for
+# friction reversals, larger fixed observer and switching gains).
+BOLD = {"proposed": {"kap1": 2.5, "rho": 10.0}, "ftdo": {"kap1": 2.5, "k3": 3.3}, "sto": {"kap1": 2.5, "k3": 3.3},
+        "ndo": {"kap1": 2.5, "L": 3.0}, "nftsmc": {"kw": 1.7}, "ftntsmc": {"kap1": 2.5, "kw": 1.7}, "ntsmc": {"kw": 1.7}}
 
 
 def starts(scen: Scenario, cid: str, space: dict) -> list[dict]:
@@ -169,7 +172,7 @@ def starts(scen: Scenario, cid: str, space: dict) -> list[dict]:
     (clipped into the space)."""
     v = scen.controller_values(cid)
     now = {k: v["rho0"] if k == "rho" else (1.0 if k == "k_obs" else v[k]) for k in space}
-    bold = {k: x * BOLD.get(k, 1.0) for k, x in now.items()}
+    bold = {k: x * BOLD[cid].get(k, 1.0) for k, x in now.items()}
     return [{k: float(min(max(x, space[k][0]), space[k][1])) for k, x in p.items()} for p in (now, bold)]
 
 

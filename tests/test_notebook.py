@@ -1,4 +1,5 @@
-"""notebooks/section4.md (jupytext Markdown) executes without errors and shows its key outputs.
+"""The notebooks (jupytext Markdown) execute without errors and show their key outputs:
+section4.md (the paper's Section IV) and own_robot.md (a URDF this project does not ship).
 
 The kernel is the interpreter running the tests: a kernelspec pointing at ``sys.executable`` is
 written into a temporary folder put first on JUPYTER_PATH, so no user-level setup (``ipykernel
@@ -16,13 +17,13 @@ jupytext = pytest.importorskip("jupytext")
 nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "section4.md"
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOK = NOTEBOOKS / "section4.md"
 KERNEL = "ftsmc-test-python"
 
 
-@pytest.fixture(scope="module")
-def executed(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("nb")
+def execute(path: Path, tmp: Path, timeout: int = 300):
+    """Run the notebook at ``path`` in a kernel of this interpreter; (notebook, figure folder)."""
     spec_dir = tmp / "jupyter" / "kernels" / KERNEL
     spec_dir.mkdir(parents=True)
     (spec_dir / "kernel.json").write_text(json.dumps({
@@ -33,11 +34,16 @@ def executed(tmp_path_factory):
         mp.setenv("JUPYTER_PATH", str(tmp / "jupyter"))
         mp.setenv("FTSMC_FIG_DIR", str(figs))
         mp.setenv("MPLBACKEND", "Agg")
-        nb = jupytext.read(NOTEBOOK)
-        client = nbclient.NotebookClient(nb, kernel_name=KERNEL, timeout=300,
+        nb = jupytext.read(path)
+        client = nbclient.NotebookClient(nb, kernel_name=KERNEL, timeout=timeout,
                                          resources={"metadata": {"path": str(tmp)}})
         client.execute()
     return nb, figs
+
+
+@pytest.fixture(scope="module")
+def executed(tmp_path_factory):
+    return execute(NOTEBOOK, tmp_path_factory.mktemp("nb"))
 
 
 def _text(cell) -> str:
@@ -50,15 +56,18 @@ def _text(cell) -> str:
     return "".join(out)
 
 
-def test_no_cell_errors(executed):
-    nb, _ = executed
+def _no_errors(nb, cells: int):
     code = [c for c in nb.cells if c.cell_type == "code"]
-    assert len(code) >= 10
+    assert len(code) >= cells
     for c in code:
         errors = [o for o in c.get("outputs", []) if o.get("output_type") == "error"]
         assert not errors, f"cell failed: {c.source[:80]!r}: {errors[0].get('ename')}: {errors[0].get('evalue')}"
         stderr = "".join(o.get("text", "") for o in c.get("outputs", []) if o.get("name") == "stderr")
         assert "Traceback" not in stderr
+
+
+def test_no_cell_errors(executed):
+    _no_errors(executed[0], 10)
 
 
 def test_key_outputs(executed):
@@ -78,8 +87,28 @@ def test_key_outputs(executed):
         assert (figs / name).stat().st_size > 10_000, name
 
 
-def test_notebook_is_jupytext_markdown():
-    """The committed notebook is the diff-friendly text form, with no stored outputs."""
-    text = NOTEBOOK.read_text()
+@pytest.mark.parametrize("name", ["section4.md", "own_robot.md"])
+def test_notebook_is_jupytext_markdown(name):
+    """The committed notebooks are the diff-friendly text form, with no stored outputs."""
+    text = (NOTEBOOKS / name).read_text()
     assert text.startswith("---\njupyter:\n  jupytext:")
     assert '"outputs"' not in text
+
+
+def test_own_robot_notebook_onboards_a_urdf(tmp_path):
+    """own_robot.md: a Kinova Jaco from example-robot-data, folder, tuning, two plants, firmware."""
+    pytest.importorskip("optuna")
+    pytest.importorskip("mujoco")
+    from importlib import metadata
+    try:
+        metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("needs example-robot-data (pip install -e '.[test]')")
+    nb, figs = execute(NOTEBOOKS / "own_robot.md", tmp_path, timeout=900)
+    _no_errors(nb, 6)
+    text = "\n".join(_text(c) for c in nb.cells if c.cell_type == "code")
+    assert "j2s6s200_joint_1" in text and "tuned gains: worst settling" in text
+    import re
+    gap = float(re.search(r"max \|q_generated - q_mujoco\| over 2 s: (\S+) rad", text).group(1))
+    assert gap < 1e-6
+    assert (figs / "jaco" / "tuning" / "proposed.json").is_file() and (figs / "jaco_fw" / "include" / "ftsmc.h").is_file()
