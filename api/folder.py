@@ -74,15 +74,22 @@ def _own(folder: Path, marker: dict, rel: str, data: bytes) -> None:
 
 
 def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
-    """The folder's scenario: the rules' choices, the hand-set overrides, the tuned gains."""
+    """The folder's scenario: the rules' choices, the hand-set values over them, the tuned gains
+    over those (a gain that tuning chose is the tuned one; hand-set gains are where it starts)."""
     from ftsmc.runtime import scenario, scenario_rules
-    choices = scenario_rules.make(robot, (marker.get("overrides") or {}).get("limits", {}).get("tau_max"))
+    over = dict(marker.get("overrides") or {})
+    choices = scenario_rules.make(robot, over.get("limits", {}).get("tau_max"))
     base = scenario.default_data()
-    gains = {"gains": dict(base["gains"]), "controllers": {c: dict(t) for c, t in base["controllers"].items()}}
+    hand = {"gains": over.pop("gains", {}), "controllers": over.pop("controllers", {})}
+    gains = {"gains": {**base["gains"], **hand["gains"]},
+             "controllers": {c: {**t, **hand["controllers"].get(c, {})} for c, t in base["controllers"].items()}}
+    marks = {"gains": set(hand["gains"]), **{f"controllers.{c}": set(t) for c, t in hand["controllers"].items()}}
     for cid, rec in tuned.items():
+        key = "gains" if cid == "proposed" else f"controllers.{cid}"
         (gains["gains"] if cid == "proposed" else gains["controllers"].setdefault(cid, {})).update(rec["gains"])
+        marks[key] = marks.get(key, set()) - set(rec["gains"])
     notes = {cid: rec["comment"] for cid, rec in tuned.items()}
-    return scenario_rules.render(choices, gains, notes, marker.get("overrides") or None)
+    return scenario_rules.render(choices, gains, notes, over or None, marks)
 
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
@@ -110,8 +117,9 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
         say(f"note: {note}")
     say(f"deriving {model.name} ({model.n} joints) with every controller ...")
     rendered = derive_cli.render_all([(model, True)], progress=False)
+    keep = (marker or {}).get("overrides", {}) if not overrides else overrides    # a remake keeps the hand-set values
     marker = marker or {"generator": "ftsmc new", "files": {}}
-    marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=overrides)
+    marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=keep)
     tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
     import tempfile
     with tempfile.TemporaryDirectory(prefix="ftsmc-new-") as tmp:       # every check before DIR is touched

@@ -213,11 +213,13 @@ class _Doc:
         return "\n".join(out) + "\n"
 
 
-def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, overrides: dict | None = None) -> str:
+def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, overrides: dict | None = None,
+           hand_gains: dict | None = None) -> str:
     """The scenario TOML: every choice with its reason. ``gains``: {"gains": {...}, "controllers":
     {cid: {...}}} (default: the paper's, default.toml); ``tuned``: {cid: comment} for the ones
     ``ftsmc tune`` chose; ``overrides``: hand-set TOML data that replaces the rules' values, each
-    line marked as such. The result is checked by parsing it."""
+    line marked as such; ``hand_gains``: table -> names of gains in ``gains`` that were hand-set
+    (marked too). The result is checked by parsing it."""
     r, n, a = ch.robot, ch.robot.n, ch.accel
     base = default_data()
     g = gains or {"gains": base["gains"], "controllers": base["controllers"]}
@@ -254,12 +256,13 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
     d.table("gains", "Gains: " + ("chosen by ftsmc tune (SPEC §11; the record is in tuning/)." if tuned else
                                   "the paper's (SPEC §5) until ftsmc tune chooses them (SPEC §11)."),
             *([f"proposed: {tuned['proposed']}"] if "proposed" in tuned else []))
+    marks = hand_gains or {}
     for k, v in g["gains"].items():
-        d.set(k, v)
+        d.set(k, v, "hand-set" if k in marks.get("gains", ()) else "")
     for cid, tbl in g["controllers"].items():
         d.table(f"controllers.{cid}", *([f"{cid}: {tuned[cid]}"] if cid in tuned else []))
         for k, v in tbl.items():
-            d.set(k, v)
+            d.set(k, v, "hand-set" if k in marks.get(f"controllers.{cid}", ()) else "")
     over = dict(overrides or {})
     cases = [(q0, dq0, "") for q0, dq0 in ch.cases]
     cases_comment = f"Five initial states: {ch.why['cases']}."

@@ -251,10 +251,11 @@ def front_figure(outcomes: list[Outcome], path: Path) -> None:
             ax.scatter(pts[:, 0], pts[:, 1], s=16, color=color, label=f"{o.controller} (feasible)")
         ax.scatter([o.result["chatter"]], [o.result["settling"]], s=120, marker="*", color=color,
                    edgecolor="black", zorder=5)
-    ax.set_xscale("symlog", linthresh=1e-4)
+    chat = [p["chatter"] for o in outcomes for p in o.front]
+    ax.set_xscale("log" if chat and min(chat) > 0 else "linear")
     ax.set_yscale("log")
     ax.set_xlabel("chattering: high-pass RMS of tau / tau_max (max over joints and cases)")
-    ax.set_ylabel("worst settling time over the cases (s)")
+    ax.set_ylabel("worst settling time over the cases (s;\n2 x the trial's horizon: a case did not settle)")
     ax.set_title("ftsmc tune: trials (x infeasible, dots feasible, star chosen)")
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
