@@ -166,33 +166,51 @@ def _design_json(d: B.DesignBounds, proposals) -> dict:
 
 def observed_worst(sc: dict, n_random: int, seed: int = 0) -> dict:
     """Worst settling time of the proposed closed loop over the scenario's cases and ``n_random``
-    seeded initial states (q(0) = qd(0) + U(-1, 1), q'(0) = qd'(0) + U(-1, 1)); simulated in C."""
+    seeded initial states (q(0) = qd(0) + U(-1, 1), q'(0) = qd'(0) + U(-1, 1)); simulated in C.
+    Also the observer stage (SPEC §4: the worst observer settling time seen in simulation): per
+    threshold x of runtime.verdicts.section4, the worst over the runs of the last time
+    max_j |D_j - D_hat_j| > x (None: some run still above x at the horizon)."""
     if n_random < 0:
         raise B.BoundError(f"--observed must be >= 0 (got {n_random})")
     import numpy as np
     from ftsmc.runtime import metrics
-    from ftsmc.runtime.simulate import simulate
+    from ftsmc.runtime.simulate import controller_gains, simulate
+    from ftsmc.runtime.verdicts.section4 import OBSERVER_THRESHOLDS, last_above
     rng = np.random.default_rng(seed)
     ref = sc["reference"]
     q_ref = np.asarray(ref["offset"], float) + np.asarray(ref["cos"], float).sum(1)
     dq_ref = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
     cases = list(sc["cases"]) + [{"q0": list(q_ref + rng.uniform(-1, 1, q_ref.size)),
                                   "dq0": list(dq_ref + rng.uniform(-1, 1, q_ref.size))} for _ in range(n_random)]
-    from ftsmc.runtime.simulate import controller_gains
     run = dict(sc, cases=cases, log_every=1)
     gains = controller_gains(sc, "proposed")
     worst, rho_min, ratio, reach = 0.0, np.inf, 0.0, 0.0
+    obs = [0.0] * len(OBSERVER_THRESHOLDS)
     for k in range(1, len(cases) + 1):
-        m = metrics.compute(simulate(run, "proposed", k), sc.get("settle_tol", 1e-3), gains)
+        traj = simulate(run, "proposed", k)
+        m = metrics.compute(traj, sc.get("settle_tol", 1e-3), gains)
         ts = m["settling_time"]
         worst = float("inf") if None in ts else max(worst, *ts)
         rho_min = min([rho_min] + [v for v in m["min_rho"] if v is not None])
         ratio = float("inf") if None in m["reach_ratio"] else max(ratio, *m["reach_ratio"])
         reach = float("inf") if None in m["reach_time"] else max(reach, *m["reach_time"])
+        err = np.abs(traj.D - traj.D_hat).max(1)
+        for i, x in enumerate(OBSERVER_THRESHOLDS):
+            t_obs = last_above(traj.t, err, x)
+            obs[i] = float("inf") if t_obs is None else max(obs[i], t_obs)
     return {"worst": worst if np.isfinite(worst) else None, "runs": len(cases),
             "min_rho": float(rho_min) if np.isfinite(rho_min) else None,
             "reach_time_worst": reach if np.isfinite(reach) else None,
-            "reach_ratio_worst": ratio if np.isfinite(ratio) else None}
+            "reach_ratio_worst": ratio if np.isfinite(ratio) else None,
+            "observer_worst": {"thresholds": list(OBSERVER_THRESHOLDS),
+                               "times": [v if np.isfinite(v) else None for v in obs]}}
+
+
+def with_observer(d: B.DesignBounds, observed: dict) -> list[float | None]:
+    """The least total with the observer stage at its observed worst settling time, per threshold
+    (T_obs(x) + T_reach* + Ts*; Theorem 3 with a simulated T_obs, not a bound)."""
+    rest = d.reach.T_least + d.slide.Ts_exact
+    return [None if t is None else t + rest for t in observed["observer_worst"]["times"]]
 
 
 def _assumption(d: B.DesignBounds, gains: dict, observed: dict | None) -> dict:
@@ -226,7 +244,7 @@ def _run_design(args) -> str:
         out = _design_json(d, proposals)
         out["assumption"] = assumption
         if observed is not None:
-            out["observed"] = observed
+            out["observed"] = {**observed, "total_least_with_observer": with_observer(d, observed)}
         return json.dumps(out)
     r, s = d.reaching, d.slide
     values = (f"T_reach = {d.reach.T_classical:.10g} (least {d.reach.T_least:.10g}), "
@@ -262,7 +280,9 @@ def _run_design(args) -> str:
         lines.append(f"  reaching ends in the residual set V = s's/2 <= {d.reach.residual_V:.6g}, not at s = 0;"
                      " the slide bound is that of exact sliding (s = 0)")
     if d.observer is None:
-        lines.append("  observer: not defined (no --observer-bound); the totals exclude it")
+        lines.append("  observer: not defined (no --observer-bound); the totals exclude it"
+                     + (" (with --observed: see the observer stage below)" if observed is None else
+                        "; its observed stage is below"))
     a = assumption
     lines += ["", f"  assumption of the reach bound: rho = lam2 b |e2|^(b-1) >= rho_min = {a['rho_min']:g} while "
                   f"reaching, i.e. |e2| >= {a['needs_abs_e2_at_least']:.3g} rad/s on every joint; rho is 0 where "
@@ -280,6 +300,11 @@ def _run_design(args) -> str:
                   "  rescaled-time reach check: worst int rho dt to |s| < 1e-3 is "
                   + ("n/a (some joint never reached)" if rr is None else
                      f"{rr:.3g} x T* -> {'holds' if rr <= 1 else 'VIOLATED'}")]
+        ow, tot = observed["observer_worst"], with_observer(d, observed)
+        lines += ["  observer stage (SPEC §4: worst last time max abs(D - D_hat) > x over the runs) and the least "
+                  "total with it (T_obs + reach + slide, least):"]
+        lines += [f"    x = {x:g} rad/s^2: T_obs " + ("not reached by the horizon" if t is None else f"{t:.4g} s")
+                  + ("" if T is None else f", total {T:.4g} s") for x, t, T in zip(ow["thresholds"], ow["times"], tot)]
     if proposals:
         lines += ["", f"Target: least total < {args.target_T:g} s (now {d.total_least:.6g} s)"]
         for p in proposals:

@@ -11,6 +11,7 @@ _COMMANDS = {
     "export": "export",
     "bench": "bench",
     "campaign": "campaign.cli",
+    "verdicts": "verdicts.collect",
 }
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import files, metrics, scenario, verdicts
+from .verdicts import section4
 from .build import manifest
 from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, controller_gains, log_bytes, simulate
 
@@ -121,7 +122,7 @@ def run_simulate(args) -> int:
             stage.write(sub + "metrics.json", files.json_text(m))
             stage.write(sub + "plant.json", files.json_text(traj.plant))
             print_metrics(f"{args.controller}, case {case}:", m)
-            trajs.append(kept)
+            trajs.append(traj)                  # figures: every sample the metrics used (no aliasing)
             results[case] = m
         if not args.no_figures:
             figs = _figures("single_run_figures", trajs[0], stage.root, scen.get("settle_tol", 1e-3),
@@ -146,16 +147,22 @@ def _case(text: str, ncase: int) -> int:
     return k
 
 
-def comparison(scen: dict, progress: bool = True, plant: str = "generated") -> tuple[dict, dict]:
-    """Every controller on every case: ({cid: {case: metrics}}, {cid: {case: Trajectory}})."""
+def comparison(scen: dict, progress: bool = True, plant: str = "generated",
+               full_case: int | None = None) -> tuple[dict, dict, dict]:
+    """Every controller on every case: ({cid: {case: metrics}}, {cid: {case: Trajectory}},
+    {cid: {case: verdict evidence}}). The evidence (runtime.verdicts.section4.run_evidence) comes from
+    the runs the metrics used; trajectories keep every log_every-th sample, those of ``full_case``
+    every sample (figures draw its switching torques without aliasing)."""
     ncase = len(scen["cases"])
     runs = [(c, k) for c in CONTROLLER_IDS for k in range(1, ncase + 1)]
     table: dict = {c: {} for c in CONTROLLER_IDS}
     trajs: dict = {c: {} for c in CONTROLLER_IDS}
+    ev: dict = {c: {} for c in CONTROLLER_IDS}
     for cid, case in tqdm(runs, desc="compare", unit="run", disable=not progress):
         traj, m = _run(scen, cid, case, plant)
-        table[cid][case], trajs[cid][case] = m, _decimate(traj, _every(scen))
-    return table, trajs
+        table[cid][case], ev[cid][case] = m, section4.run_evidence(traj)
+        trajs[cid][case] = traj if case == full_case else _decimate(traj, _every(scen))
+    return table, trajs, ev
 
 
 def table_rows(table: dict, case: int) -> tuple[list[str], list[list]]:
@@ -191,7 +198,7 @@ def run_compare(args) -> int:
     _case(str(args.case), len(scen.get("cases", [])))
     stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc compare"})
     with stage:
-        table, trajs = comparison(scen, plant=args.plant)
+        table, trajs, runs = comparison(scen, plant=args.plant, full_case=args.case)
         stage.write("plant.json", files.json_text(trajs["proposed"][1].plant))     # the same for every run
         header, rows = table_rows(table, args.case)
         with open(stage.path("table.csv"), "w", newline="") as f:
@@ -213,9 +220,12 @@ def run_compare(args) -> int:
         stage.write("table.md", "\n".join(md + st) + "\n")
         stage.write("metrics.json", files.json_text({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()}))
         print("\n".join(md + st))
-        claims = verdicts.table(verdicts.section4(table, {c: trajs[c][args.case] for c in CONTROLLER_IDS}, args.case))
-        stage.write("verdicts.md", claims)
-        print("\n" + claims, end="")
+        ev = section4.evidence(runs, scen, args.case)
+        stage.write("evidence.json", files.json_text(ev))
+        claims = section4.claims(table, ev)
+        stage.write("verdicts.json", files.json_text({"claims": claims}))
+        stage.write("verdicts.md", verdicts.table(claims))
+        print("\n" + verdicts.table(claims), end="")
         if not args.no_figures:
             figs = _figures("compare_figures", {c: trajs[c][args.case] for c in CONTROLLER_IDS}, stage.root,
                             scen.get("settle_tol", 1e-3), {c: table[c][args.case] for c in CONTROLLER_IDS})

@@ -57,7 +57,8 @@ from matplotlib.figure import Figure
 
 from . import metrics
 
-__all__ = ["single_run_figures", "cases_figures", "compare_figures", "indices", "controller_color",
+__all__ = ["single_run_figures", "cases_figures", "compare_figures", "indices", "controller_color", "controller_style",
+           "draw", "envelope",
            "case_label", "CONTROLLER_COLORS", "CONTROLLER_NAMES", "OBSERVER_IDS"]
 
 #: One colour per controller id, the same in every figure.
@@ -80,12 +81,24 @@ CONTROLLER_NAMES = {
     "ftntsmc": "ftntsmc",
     "ntsmc": "ntsmc",
 }
+#: One line style and marker per controller, so that overlapping curves stay visible.
+CONTROLLER_STYLES = {
+    "proposed": ("-", "o"),
+    "ftdo": ("--", "s"),
+    "sto": (":", "^"),
+    "ndo": ("-.", "D"),
+    "nftsmc": ((0, (5, 1, 1, 1)), "v"),
+    "ftntsmc": ((0, (3, 1, 1, 1, 1, 1)), "P"),
+    "ntsmc": ((0, (1, 1)), "X"),
+}
 OBSERVER_IDS = ("proposed", "ftdo", "sto", "ndo")
 _CYCLE = ["#17becf", "#bcbd22", "#7f7f7f", "#393b79", "#637939", "#8c6d31", "#843c39"]
 _CASE_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
 _REF = dict(color="k", ls="--", lw=1.0)
 _DPI = 120
-_INSET_BOX = {"upper": [0.52, 0.52, 0.45, 0.4], "lower": [0.52, 0.08, 0.45, 0.4]}
+_INSET_BOX = {"upper": [0.52, 0.56, 0.45, 0.36], "lower": [0.52, 0.2, 0.45, 0.36]}
+_INSET_LABELS = 0.1        # of the axes height: the inset's own tick labels, below its box
+ENVELOPE = "min/max per pixel column"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -93,6 +106,36 @@ _INSET_BOX = {"upper": [0.52, 0.52, 0.45, 0.4], "lower": [0.52, 0.08, 0.45, 0.4]
 
 def controller_color(cid: str, i: int = 0) -> str:
     return CONTROLLER_COLORS.get(cid, _CYCLE[i % len(_CYCLE)])
+
+
+def controller_style(cid: str, i: int = 0) -> dict:
+    """Line style and marker of a controller (a *_bl variant shares its base law's, thinner)."""
+    ls, marker = CONTROLLER_STYLES.get(cid.removesuffix("_bl"), (_STYLES[i % len(_STYLES)], "o"))
+    return {"ls": ls, "marker": marker}
+
+
+_STYLES = ("-", "--", ":", "-.")
+
+
+def envelope(t: np.ndarray, y: np.ndarray, t0: float, t1: float, columns: int):
+    """(bin centres, min, max) of y over ``columns`` equal bins of [t0, t1]: every sample counts,
+    so a signal that switches faster than the pixels is drawn as the band it fills, not aliased."""
+    m = (t >= t0) & (t <= t1) & np.isfinite(y)
+    t, y = t[m], y[m]
+    if not t.size:
+        return t, y, y
+    k = np.minimum(((t - t0) / (t1 - t0) * columns).astype(int), columns - 1)
+    edges = np.flatnonzero(np.diff(k)) + 1
+    starts = np.concatenate([[0], edges])
+    lo, hi = np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)
+    centre = t0 + (k[starts] + 0.5) * (t1 - t0) / columns
+    return centre, lo, hi
+
+
+def _columns(ax) -> int:
+    """Pixel columns of an axes in the saved PNG (before layout: at least as many as after)."""
+    fig = ax.get_figure()
+    return max(8, int(np.ceil(ax.get_position().width * fig.get_figwidth() * _DPI)))
 
 
 def _dqd(traj) -> np.ndarray:
@@ -158,10 +201,32 @@ def _save(fig: Figure, out_dir: Path, name: str, legend: bool = True) -> Path:
     return path
 
 
-def _draw(ax, series, log: bool = False):
-    """series: list of (t, y, kwargs); on a log axis |y| is drawn."""
+def draw(ax, series, log: bool = False, window=None):
+    """series: list of (t, y, kwargs); on a log axis |y| is drawn. A series with ``envelope=True``
+    in its kwargs is drawn as its min/max envelope per pixel column over ``window`` (default: its
+    whole span) when it has more samples there than the axes has columns."""
     for t, y, kw in series:
-        ax.plot(t, np.abs(y) if log else y, **kw)
+        kw = dict(kw)
+        v = np.abs(y) if log else y
+        if kw.pop("envelope", False):
+            t0, t1 = window if window is not None else (t[0], t[-1])
+            cols = _columns(ax)
+            if np.count_nonzero((t >= t0) & (t <= t1)) > cols:
+                tc, lo, hi = envelope(t, v, t0, t1, cols)
+                ax.fill_between(tc, lo, hi, step="mid", color=kw.get("color"), alpha=0.45, lw=0,
+                                zorder=kw.get("zorder"))
+                kw.update(marker=None)
+                ax.plot(tc, hi, drawstyle="steps-mid", **{**kw, "lw": 0.6})
+                ax.plot(tc, lo, drawstyle="steps-mid", **{**kw, "lw": 0.6, "label": "_"})
+                continue
+        if isinstance(kw.get("markevery"), tuple):          # (start, step) as fractions of the samples
+            a, b = kw.pop("markevery")
+            k = slice(int(a * len(t)), None, max(1, int(b * len(t))))
+            marks = {key: kw.pop(key) for key in ("marker", "ms", "mfc") if key in kw}
+            ax.plot(t[k], v[k], ls="none", color=kw.get("color"), zorder=20, **marks)    # markers above every line
+            ax.plot(t, v, **kw, **({"marker": marks["marker"], "markevery": [0], **marks} if "marker" in marks else {}))
+            continue
+        ax.plot(t, v, **kw)
 
 
 def _window_limits(series, window, log: bool = False):
@@ -208,7 +273,8 @@ def _inset(ax, series, window, log: bool = False, where: str | None = None):
     if under.size:
         top, bottom = under.max(), under.min()
         gap = 0.04                               # of the axes height, between data and inset
-        ub, lb = _INSET_BOX["upper"][1] - gap, _INSET_BOX["lower"][1] + _INSET_BOX["lower"][3] + gap
+        ub = _INSET_BOX["upper"][1] - _INSET_LABELS - gap          # the upper inset's tick labels hang below it
+        lb = _INSET_BOX["lower"][1] + _INSET_BOX["lower"][3] + gap
         options["upper"] = (lo, max(hi, lo + (top - lo) / ub))          # data below the upper inset
         options["lower"] = (min(lo, hi - (hi - bottom) / (1 - lb)), hi)  # data above the lower inset
     if where is None:
@@ -216,7 +282,7 @@ def _inset(ax, series, window, log: bool = False, where: str | None = None):
     if where in options:
         ax.set_ylim(inv(options[where][0]), inv(options[where][1]))
     ins = ax.inset_axes(_INSET_BOX[where])
-    _draw(ins, series, log)
+    draw(ins, series, log, window)
     if log:
         ins.set_yscale("log")
     ins.set_xlim(*window)
@@ -234,7 +300,7 @@ def _joint_panels(axes_row, traj_series, ylabel: str, *, title: str | None = Non
     Optional zoom inset on ``window``, log |y| scale, a dotted threshold line at ``tol``."""
     for j, ax in enumerate(axes_row):
         series = traj_series(j)
-        _draw(ax, series, log)
+        draw(ax, series, log)
         if log:
             ax.set_yscale("log")
         if tol is not None:
@@ -288,15 +354,34 @@ def _prepare(out_dir) -> Path:
     return out
 
 
-def _overlay(items, field, ref=None):
-    """Series for joint j of several labelled runs: items = [(label, colour, traj)]."""
+def _overlay(items, field, ref=None, envelope: bool = False):
+    """Series for joint j of several labelled runs: items = [(label, colour, traj)] or
+    [(label, colour, traj, style kwargs)] (line style, marker: see :func:`_styled`)."""
     def series(j):
-        out = [(tr.t, field(tr)[:, j], dict(color=c, lw=1.2, label=lab)) for lab, c, tr in items]
+        out = [(it[2].t, field(it[2])[:, j], dict(color=it[1], lw=1.2, label=it[0], envelope=envelope,
+                                                  **(it[3] if len(it) > 3 else {})))
+               for it in items]
         if ref is not None:
             tr = items[0][2]
             out.append((tr.t, ref(tr)[:, j], dict(_REF, label="reference")))
         return out
     return series
+
+
+def _styled(keys: list[str], n: int) -> list[dict]:
+    """Per run: its controller's line style, a marker every tenth of the samples (offset per run,
+    so that markers of overlapping curves do not coincide), the first drawn last (on top)."""
+    out = []
+    for i, k in enumerate(keys):
+        st = controller_style(k, i)
+        out.append({"ls": st["ls"], "marker": st["marker"], "ms": 4, "mfc": "none",
+                    "markevery": (0.1 * i / max(n, 1), 0.1), "zorder": 2 + n - i})
+    return out
+
+
+def _sampling(traj) -> str:
+    """How a torque panel is drawn, for the caption."""
+    return f"tau: {ENVELOPE} of all samples, every {traj.dt * 1e3:.3g} ms"
 
 
 def _fmt(v: float) -> str:
@@ -385,9 +470,9 @@ def single_run_figures(traj, out_dir, settle_tol: float = 1e-3, metrics: dict | 
     paths.append(_save(fig, out, "fig05_tracking_errors.png"))
 
     fig, ax = _figure(1, n)
-    _joint_panels(ax[0], lambda j: [(t, traj.tau[:, j], dict(color=col, lw=1.0, label="tau"))],
+    _joint_panels(ax[0], lambda j: [(t, traj.tau[:, j], dict(color=col, lw=1.0, label="tau", envelope=True))],
                   "torque (N m)", window=_zoom_detail([traj]))
-    fig.suptitle(suptitle("Fig. 6: control torques (inset: steady-state detail)"))
+    fig.suptitle(suptitle("Fig. 6: control torques (inset: steady-state detail)") + f"\n{_sampling(traj)}")
     paths.append(_save(fig, out, "fig06_control_torques.png"))
 
     fig, ax = _figure(2, n)
@@ -454,11 +539,12 @@ def cases_figures(trajs, out_dir, labels: list[str] | None = None, settle_tol: f
     for fname, title, field, ref, ylabel, window in specs:
         log_row = fname.startswith("fig10")
         fig, ax = _figure(2 if log_row else 1, n, height=3.4)
-        _joint_panels(ax[0], _overlay(items, field, ref), ylabel, window=window)
+        _joint_panels(ax[0], _overlay(items, field, ref, envelope=fname.startswith("fig13")), ylabel, window=window)
         if log_row:
             _joint_panels(ax[1], _overlay(items, field), "|e1| (rad)", log=True, tol=settle_tol,
                           title="log scale")
-        fig.suptitle(f"{title} from {len(trajs)} initial states ({name})")
+        fig.suptitle(f"{title} from {len(trajs)} initial states ({name})"
+                     + (f"\n{_sampling(trajs[0])}" if fname.startswith("fig13") else ""))
         paths.append(_save(fig, out, fname))
 
     if metrics is not None and len(metrics) != len(trajs):
@@ -487,7 +573,9 @@ def compare_figures(trajs: dict, out_dir, settle_tol: float = 1e-3, metrics: dic
     labels = list(trajs)
     runs = [trajs[k] for k in labels]
     colors = [controller_color(k if k in CONTROLLER_COLORS else tr.controller, i) for i, (k, tr) in enumerate(trajs.items())]
-    items = [(CONTROLLER_NAMES.get(k, k), c, tr) for k, c, tr in zip(labels, colors, runs)]
+    items = [(CONTROLLER_NAMES.get(k, k), c, tr, st)
+             for k, c, tr, st in zip(labels, colors, runs, _styled([tr.controller if k not in CONTROLLER_COLORS else k
+                                                                    for k, tr in zip(labels, runs)], len(runs)))]
     n = runs[0].q.shape[1]
     nc = len(runs)
     case = runs[0].case
@@ -517,14 +605,14 @@ def compare_figures(trajs: dict, out_dir, settle_tol: float = 1e-3, metrics: dic
 
     fig, ax = _figure(nc, n, width=5.0, height=2.1)
     detail = _zoom_detail(runs)
-    for i, (lab, c, tr) in enumerate(items):
-        _joint_panels(ax[i], lambda j: [(tr.t, tr.tau[:, j], dict(color=c, lw=0.8, label=lab))],
+    for i, (lab, c, tr, _) in enumerate(items):
+        _joint_panels(ax[i], lambda j: [(tr.t, tr.tau[:, j], dict(color=c, lw=0.8, label=lab, envelope=True))],
                       "tau{j} (N m)", window=detail)
         for j in range(n):
             ax[i, j].set_title(f"{lab}, joint {j + 1}", fontsize=9)
             if i < nc - 1:
                 ax[i, j].set_xlabel("")
-    fig.suptitle(f"Fig. 17: control torques (inset: {detail[0]:g}-{detail[1]:g} s detail; case {case})")
+    fig.suptitle(f"Fig. 17: control torques, case {case} (inset: {detail[0]:g}-{detail[1]:g} s)\n{_sampling(runs[0])}")
     paths.append(_save(fig, out, "fig17_compare_control_torques.png"))
 
     obs = [it for it, k in zip(items, labels) if (k in OBSERVER_IDS or it[2].controller in OBSERVER_IDS)]

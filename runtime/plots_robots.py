@@ -2,7 +2,8 @@
 
 The per-joint figures of runtime.plots get one panel per joint (wide for 6-7 joints); these put
 every controller of a comparison into one readable panel: the worst joint's |e1| (log scale,
-with the settle tolerance) and the largest |tau_j| / tau_max_j (1 = saturated).
+with the settle tolerance) and the largest |tau_j| / tau_max_j (1 = saturated), the latter drawn
+as its min/max per pixel column of every logged sample (a switching torque does not alias).
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .plots import CONTROLLER_NAMES, controller_color
+from .plots import CONTROLLER_NAMES, ENVELOPE, controller_color, controller_style, draw
 
 
 def norm_figures(trajs: dict, out_dir, settle_tol: float, tau_max, joints: list[str]) -> list[Path]:
@@ -21,15 +22,17 @@ def norm_figures(trajs: dict, out_dir, settle_tol: float, tau_max, joints: list[
     ax = fig.subplots(2, 1, sharex=True)
     items = list(enumerate(trajs.items()))
     for k, (i, (cid, tr)) in enumerate(reversed(items)):     # the first (proposed) drawn last, on top
-        kw = dict(color=controller_color(cid, i), lw=1.0, label=CONTROLLER_NAMES.get(cid, cid), zorder=2 + k)
+        kw = dict(color=controller_color(cid, i), lw=1.0, label=CONTROLLER_NAMES.get(cid, cid), zorder=2 + k,
+                  ls=controller_style(cid, i)["ls"])
         ax[0].plot(tr.t, np.abs(tr.e1).max(axis=1), **kw)
         ratio = np.abs(tr.tau) / np.where(np.isfinite(tau_max), tau_max, np.inf)
-        ax[1].plot(tr.t, ratio.max(axis=1), **kw)
+        draw(ax[1], [(tr.t, ratio.max(axis=1), dict(kw, envelope=True))])
     ax[0].axhline(settle_tol, color="0.3", ls=":", lw=1.0, label=f"{settle_tol:g} rad")
     ax[0].set_yscale("log")
     ax[0].set_ylabel("max over joints |e1| (rad)")
     ax[1].axhline(1.0, color="0.3", ls=":", lw=1.0, label="limit (saturated)")
     ax[1].set_ylabel("max over joints |tau| / tau_max")
+    ax[1].set_title(f"{ENVELOPE} of all samples, every {next(iter(trajs.values())).dt * 1e3:.3g} ms", fontsize=9)
     ax[1].set_xlabel("t (s)")
     for a in ax:
         a.grid(True, alpha=0.3)

@@ -470,3 +470,32 @@ def test_observed_runs_checked_against_what_the_bound_assumes():
     assert max(resc) <= a["T_star_rescaled"]                          # ...but within it in rescaled time
     m = metrics.compute(tr, gains=scenario.controller_values(sc, "proposed"))
     np.testing.assert_allclose(m["reach_rescaled"], resc, rtol=1e-6)
+
+
+def test_observed_observer_stage():
+    """--observed reports the observer's worst settling time (SPEC §4) per threshold, and the least
+    total with it; recomputed here from the five cases (no random states) with NumPy."""
+    import numpy as np
+    from ftsmc.runtime import scenario
+    from ftsmc.runtime.simulate import simulate
+    B = bounds
+    sc = B.load_scenario(None, [])
+    obs = settling_cli.observed_worst(sc, 0)
+    ow = obs["observer_worst"]
+    assert ow["thresholds"] == [0.05, 0.1, 0.2, 0.5, 1.0]
+    run = scenario.load(overrides=["log_every=1"])
+    worst = np.zeros(len(ow["thresholds"]))
+    for k in range(1, 6):
+        tr = simulate(run, "proposed", k)
+        err = np.abs(tr.D - tr.D_hat).max(1)
+        for i, x in enumerate(ow["thresholds"]):
+            above = np.flatnonzero(err > x)
+            t_last = np.inf if above.size and above[-1] == err.size - 1 else (tr.t[above[-1]] if above.size else 0.0)
+            worst[i] = max(worst[i], t_last)
+    assert [np.inf if v is None else v for v in ow["times"]] == pytest.approx(worst.tolist())
+    assert 0 < ow["times"][3] < 1.0                            # at 0.5 rad/s² the observer settles early
+    d = B.design(*B.scenario_gains(sc))
+    tot = settling_cli.with_observer(d, obs)
+    assert tot[3] == pytest.approx(ow["times"][3] + d.total_least)     # the total includes the observer stage
+    text = settling_cli._run_design(settling_cli._parser().parse_args(["design", "--observed", "1"]))
+    assert "observer stage" in text and "x = 0.5 rad/s^2: T_obs" in text

@@ -122,7 +122,7 @@ def test_insets_do_not_cover_data(y):
     fig = Figure()
     ax = fig.subplots()
     series = [(t, y(t), {})]
-    plots._draw(ax, series)
+    plots.draw(ax, series)
     ax.set_xlim(0, 10)
     ins = plots._inset(ax, series, (0.0, 2.0))
     bx, by, bw, bh = ins.get_axes_locator()._bounds           # axes fractions
@@ -130,3 +130,72 @@ def test_insets_do_not_cover_data(y):
     fx, fy = (t - x0) / (x1 - x0), (y(t) - y0) / (y1 - y0)
     inside = (fx >= bx) & (fx <= bx + bw) & (fy >= by) & (fy <= by + bh)
     assert not inside.any()
+
+
+@pytest.mark.parametrize("where", ["upper", "lower"])
+def test_inset_tick_labels_clear_of_the_axes_labels(where):
+    """The inset with its tick labels lies inside the main axes, clear of the main axes' tick
+    labels, in a figure laid out like Fig. 6 (two panels, title, legend below; the issue's Fig. 6
+    had the inset's labels printed over the main axis' labels)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    t = np.linspace(0, 10, 2001)
+    fig, axes = plots._figure(1, 2)
+    for ax in axes[0]:
+        series = [(t, 20 + 10 * np.sin(t), {"label": "tau"})]
+        plots.draw(ax, series)
+        ax.set_xlabel("t (s)")
+        ax.set_xlim(0, 10)
+        ins = plots._inset(ax, series, (5.0, 5.5), where=where)
+    fig.suptitle("Fig. 6: control torques\nsecond line")
+    plots._legend(fig)
+    FigureCanvasAgg(fig).draw()
+    r = fig.canvas.get_renderer()
+    main = axes[0, 1].get_window_extent(r)
+    box = ins.get_tightbbox(r)
+    assert box.y0 > main.y0 and box.y1 < main.y1, (box, main)
+    for lab in axes[0, 1].get_xticklabels():
+        if lab.get_text():
+            assert not lab.get_window_extent(r).overlaps(box), lab.get_text()
+
+
+def test_envelope_keeps_every_sample():
+    """A torque that switches at every sample is drawn as the band it fills: each pixel column's
+    min and max over every sample (an independent loop over the columns), where every 10th sample
+    (the old decimated log) would draw a flat line."""
+    t = np.arange(50001) * 2e-4
+    y = np.where(np.arange(t.size) % 2, 5.0, -5.0) + 20 * np.sin(t)
+    cols = 417
+    tc, lo, hi = plots.envelope(t, y, 0.0, t[-1], cols)
+    assert tc.size == lo.size == hi.size == cols
+    edges = np.linspace(0.0, t[-1], cols + 1)
+    for k in range(0, cols, 37):
+        m = (t >= edges[k]) & ((t < edges[k + 1]) if k < cols - 1 else (t <= edges[-1]))
+        assert lo[k] == y[m].min() and hi[k] == y[m].max()
+    assert (hi - lo > 9.0).all()                                  # the switching band, everywhere
+    dec = y[::10]
+    assert np.ptp(dec - 20 * np.sin(t[::10])) < 1e-12             # decimation aliases it to one sign
+    win = plots.envelope(t, y, 5.0, 5.5, 100)                    # an inset's window: binned on it alone
+    assert win[0].min() >= 5.0 and win[0].max() <= 5.5 and win[0].size == 100
+
+
+def test_switching_torques_drawn_as_envelope(tmp_path):
+    """Figs. 6 and 17 draw a switching torque as a filled min/max band and say so in the title."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.figure import Figure
+    tr = _synthetic("nftsmc", rows=4000)                        # sign(sin(200 t)) switching: 4000 rows
+    fig = Figure(figsize=(5.2, 2.9))
+    ax = fig.subplots()
+    plots.draw(ax, [(tr.t, tr.tau[:, 0], {"color": "r", "envelope": True})])
+    assert any(isinstance(c, PolyCollection) for c in ax.collections)
+    ax2 = Figure(figsize=(5.2, 2.9)).subplots()
+    plots.draw(ax2, [(tr.t[:50], tr.tau[:50, 0], {"color": "r", "envelope": True})])   # fewer samples than pixels
+    assert not ax2.collections and len(ax2.lines) == 1
+    assert "min/max per pixel column" in plots._sampling(tr)
+
+
+def test_compare_curves_have_distinct_styles_and_markers():
+    """Overlaid controllers differ in line style and marker, the first (proposed) drawn on top."""
+    st = plots._styled(list(CONTROLLER_IDS), len(CONTROLLER_IDS))
+    assert len({str(s["ls"]) for s in st}) == len(CONTROLLER_IDS)
+    assert len({s["marker"] for s in st}) == len(CONTROLLER_IDS)
+    assert st[0]["zorder"] == max(s["zorder"] for s in st)

@@ -1,52 +1,77 @@
-"""The committed campaign results (results/campaigns/<name>/, quoted in RESULTS.md) are what the
-code makes of them: summary.json and summary.md recomputed from the committed rows, RESULTS.md
-quoting every table and verdict of summary.md verbatim, and sample rows re-simulated (to 1e-9: a
-change to the loop, the metrics or the campaign's seeds makes them stale)."""
+"""The committed results (results/, quoted in RESULTS.md) are what the code makes of them, and the
+verdicts are what an independent reading of the committed rows gives.
+
+- campaigns: summary.json and summary.md recomputed from the committed rows, RESULTS.md quoting
+  their tables, sample rows re-simulated (to 1e-9: a change to the loop, the metrics or the seeds
+  makes them stale);
+- compare runs (results/compare, results/robots/<robot>): verdicts.json recomputed from
+  metrics.json and evidence.json, evidence re-simulated for sample runs;
+- results/verdicts.json recomputed from all of it (``ftsmc verdicts``), RESULTS.md quoting
+  verdicts.md verbatim and stating no verdict outside it;
+- independently of runtime.verdicts: dominance on the pareto rows, censored quantiles on the
+  Monte-Carlo rows, the fixed-time slopes of proposed and ntsmc on the scaling rows (a finite-time
+  law must not pass);
+- numbers RESULTS.md quotes in its text, recomputed.
+"""
 import json
+import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ftsmc.runtime import files
+from ftsmc.runtime import files, scenario
 from ftsmc.runtime.campaign import execute, spec, summary
+from ftsmc.runtime.simulate import simulate
+from ftsmc.runtime.verdicts import VERDICTS, collect, section4
 
 pd = pytest.importorskip("pandas", reason="campaigns need pandas (pip install 'ftsmc[campaign]')")
 pytest.importorskip("pyarrow", reason="campaigns need pyarrow (pip install 'ftsmc[campaign]')")
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "results" / "campaigns"
+RESULTS = ROOT / "results"
+CAMPAIGNS = RESULTS / "campaigns"
+COMPARE = {"arm2pm": RESULTS / "compare", "ur5": RESULTS / "robots" / "ur5", "panda": RESULTS / "robots" / "panda"}
+REQUIRED = {"fastest_settling", "fixed_time", "pareto", "tracking_accuracy", "observer_accuracy",
+            "observer_speed", "chattering"}
+BEGIN, END = "<!-- verdicts.md begins -->", "<!-- verdicts.md ends -->"
+TEXT = (ROOT / "RESULTS.md").read_text()
+
+
+def _same(a, b) -> bool:
+    return json.loads(files.json_text(a)) == json.loads(files.json_text(b))
 
 
 def test_every_builtin_campaign_has_committed_results():
-    assert sorted(p.name for p in RESULTS.iterdir() if p.is_dir()) == sorted(spec.BUILTIN)
+    assert sorted(p.name for p in CAMPAIGNS.iterdir() if p.is_dir()) == sorted(spec.BUILTIN)
 
 
 @pytest.fixture(scope="module", params=spec.BUILTIN)
 def committed(request):
     name = request.param
-    folder = RESULTS / name
+    folder = CAMPAIGNS / name
     camp = spec.load(name)
     rows = pd.read_parquet(folder / "runs.parquet")
     return name, folder, camp, rows
 
 
 def test_rows_cover_the_campaign(committed):
-    _, _, camp, rows = committed
+    _, folder, camp, rows = committed
     assert len(rows) == camp.n_runs * len(camp.controllers)
     for c in camp.controllers:
         assert sorted(rows[rows.controller == c].run) == list(range(camp.n_runs))
+    assert json.loads((folder / "campaign.json").read_text())["fingerprint"] == camp.fingerprint()
 
 
-def test_summary_and_verdicts_recomputed_from_the_rows(committed):
+def test_summary_and_claims_recomputed_from_the_rows(committed):
     name, folder, camp, rows = committed
     s = summary.summarize(camp, rows)
-    assert json.loads(files.json_text(s)) == json.loads((folder / "summary.json").read_text())
+    assert _same(s, json.loads((folder / "summary.json").read_text()))
     text = summary.markdown(camp, s)
     assert text == (folder / "summary.md").read_text()
-    quoted = (ROOT / "RESULTS.md").read_text()
-    tables = [ln for ln in text.splitlines() if ln.startswith("|")]
-    missing = [ln for ln in tables if ln not in quoted]
+    tables = [ln for ln in text.split("| claim | holds here |")[0].splitlines() if ln.startswith("|")]
+    missing = [ln for ln in tables if ln not in TEXT]
     assert not missing, f"RESULTS.md does not quote {name}'s summary.md: {missing[0]}"
 
 
@@ -62,3 +87,178 @@ def test_sample_rows_resimulated(committed):
                     assert np.isclose(old[k], v, rtol=1e-9, atol=1e-12, equal_nan=True), (c, i, k, old[k], v)
                 else:
                     assert old[k] == v, (c, i, k)
+
+
+# ---------------------------------------------------------------------------------- compare runs
+
+@pytest.mark.parametrize("robot", COMPARE)
+def test_compare_verdicts_recomputed(robot):
+    folder = COMPARE[robot]
+    marker = json.loads((folder / ".ftsmc-run").read_text())
+    assert marker["generator"] == "ftsmc compare"
+    metrics_ = json.loads((folder / "metrics.json").read_text())
+    ev = json.loads((folder / "evidence.json").read_text())
+    assert ev["robot"] == robot
+    claims = section4.claims(metrics_, ev)
+    assert _same({"claims": claims}, json.loads((folder / "verdicts.json").read_text()))
+    assert {c["id"] for c in claims} >= REQUIRED
+
+
+@pytest.mark.parametrize("robot, controller, case", [("arm2pm", "proposed", 1), ("arm2pm", "ntsmc", 3),
+                                                     ("ur5", "sto", 2)])
+def test_compare_evidence_resimulated(robot, controller, case):
+    folder = COMPARE[robot]
+    ev = json.loads((folder / "evidence.json").read_text())
+    scen = scenario.load(robot=None if robot == "arm2pm" else robot)
+    new = section4.run_evidence(simulate(dict(scen, log_every=1), controller, case))
+    old = ev["runs"][controller][str(case)]
+    for k, v in new.items():
+        a, b = np.array(old[k], float), np.array(v, float)                # None (censored) -> nan
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True), (k, a, b)
+
+
+def test_results_md_quotes_table_ii():
+    for ln in (COMPARE["arm2pm"] / "table.md").read_text().splitlines():
+        if ln.startswith("|"):
+            assert ln in TEXT, ln
+
+
+# ---------------------------------------------------------------------------------- verdicts.json
+
+@pytest.fixture(scope="module")
+def claims():
+    return json.loads((RESULTS / "verdicts.json").read_text())["claims"]
+
+
+def test_verdicts_json_recomputed_from_the_committed_results(claims):
+    assert _same(collect.collect(RESULTS), claims), "stale: run `ftsmc verdicts results`"
+    assert (RESULTS / "verdicts.md").read_text() == collect.markdown(claims)
+
+
+def test_every_claim_for_the_arm_and_both_robots(claims):
+    for c in claims:
+        assert set(c) == {"id", "controller", "robot", "campaign", "verdict", "statistic", "claim", "evidence"}
+        assert c["verdict"] in VERDICTS
+    for robot in ("arm2pm", "ur5", "panda"):
+        ids = {c["id"] for c in claims if c["robot"] == robot and c["controller"] == "proposed"}
+        assert ids >= REQUIRED, (robot, REQUIRED - ids)
+    assert {c["campaign"] for c in claims if c["robot"] == "ur5"} >= {"compare", "montecarlo_ur5"}
+
+
+def test_results_md_states_the_verdicts_of_verdicts_json():
+    """RESULTS.md quotes verdicts.md verbatim, and states no verdict ("**no**", ...) anywhere else."""
+    assert TEXT.count(BEGIN) == 1 and TEXT.count(END) == 1
+    block = TEXT.split(BEGIN)[1].split(END)[0].strip("\n") + "\n"
+    assert block == (RESULTS / "verdicts.md").read_text(), "RESULTS.md: paste results/verdicts.md between the markers"
+    outside = TEXT.split(BEGIN)[0] + TEXT.split(END)[1]
+    stray = re.findall(r"\*\*(?:yes|no|tie|partly|inconclusive)\b[^*]*\*\*", outside)
+    assert not stray, f"a verdict outside the verdicts.md block: {stray[:3]}"
+
+
+def _claim(claims, id_, campaign, controller="proposed"):
+    hit = [c for c in claims if c["id"] == id_ and c["campaign"] == campaign and c["controller"] == controller]
+    assert len(hit) == 1, (id_, campaign, controller)
+    return hit[0]
+
+
+# ---------------------------------------------------------------------------------- independent readings
+
+def _worst(rows, metric):
+    """Max over joints per row, NaN when any joint is NaN (written out, not execute.worst)."""
+    cols = [c for c in rows.columns if re.fullmatch(re.escape(metric) + r"\.\d+", c)]
+    v = rows[cols].to_numpy(float)
+    return np.where(np.isnan(v).any(1), np.nan, np.nanmax(np.where(np.isnan(v), -np.inf, v), 1))
+
+
+def test_pareto_dominance_from_the_rows(claims):
+    rows = pd.read_parquet(CAMPAIGNS / "pareto" / "runs.parquet")
+    rows = rows.assign(T=_worst(rows, "settling_time"), tau=_worst(rows, "peak_tau"))
+    pts = {}
+    for (c, k), g in rows.groupby(["controller", "scale.reaching"]):
+        T = math.inf if g["T"].isna().any() else g["T"].max()
+        pts.setdefault(c, []).append((g["tau"].max(), T))
+    prop = [p for p in pts["proposed"] if math.isfinite(p[1])]
+    front = [p for p in prop if not any(q != p and q[0] <= p[0] and q[1] <= p[1] for q in prop)]
+
+    def dom(a, b, tol=0.01):
+        no_worse = all(x <= y + tol * max(abs(x), abs(y)) for x, y in zip(a, b))
+        return no_worse and any(x < y - tol * max(abs(x), abs(y)) for x, y in zip(a, b))
+    laws = {c for c, ps in pts.items() if c != "proposed" for p in ps for b in front if math.isfinite(p[1]) and dom(p, b)}
+    cl = _claim(claims, "pareto", "pareto")
+    assert {d["law"] for d in cl["statistic"]["dominated_by"]} == laws
+    assert cl["verdict"] == ("no" if laws else "yes")
+    assert {"ndo", "nftsmc"} <= laws        # the issue's rows: ndo 1.140 s vs 1.208 s at 73.65 N m; nftsmc at 80 N m
+
+
+@pytest.mark.parametrize("name", ["montecarlo", "montecarlo_ur5", "scaling_limits"])
+def test_censored_quantiles_from_the_rows(name):
+    rows = pd.read_parquet(CAMPAIGNS / name / "runs.parquet")
+    s = json.loads((CAMPAIGNS / name / "summary.json").read_text())
+    H = s["horizon"]
+    for c, g in rows.groupby("controller"):
+        t = np.sort(np.where(np.isnan(_worst(g, "settling_time")), np.inf, _worst(g, "settling_time")))
+        got = s["controllers"][c]["settling_time"]
+        assert got["censored"] == int(np.isinf(t).sum())
+        for key, q in (("median", 0.5), ("p90", 0.9), ("max", 1.0)):
+            v = t[max(math.ceil(q * t.size - 1e-9) - 1, 0)]
+            assert got[key] == (f"> {H:g}" if math.isinf(v) else float(v)), (c, key)
+
+
+def _slope(rows, c, H):
+    g = rows[rows.controller == c].assign(T=lambda d: _worst(d, "settling_time"))
+    per = g.groupby("c")["T"].apply(lambda v: math.nan if v.isna().any() else v.max())
+    cs = np.array(per.index, float)
+    top = cs >= cs.max() / 10
+    x, y = np.log10(cs[top]), per.to_numpy()[top]
+    cens = np.isnan(y)
+    assert not (cens & (x < x.mean())).any()
+    y = np.log10(np.where(cens, H, y))
+    return float(((x - x.mean()) * (y - y.mean())).sum() / ((x - x.mean()) ** 2).sum()), bool(cens.any())
+
+
+def test_fixed_time_slopes_from_the_rows(claims):
+    """The slope of log10 T against log10 c over the top decade, written out; ntsmc (finite time)
+    fails, and no finite-time law passes, with or without torque limits."""
+    for name, id_ in (("scaling", "fixed_time"), ("scaling_limits", "fixed_time_limited")):
+        rows = pd.read_parquet(CAMPAIGNS / name / "runs.parquet")
+        camp = spec.load(name)
+        assert max(camp.grid[0][1]) / min(camp.grid[0][1]) >= 100                 # two decades of c
+        H = camp.base["horizon"]
+        for c in ("proposed", "ntsmc"):
+            slope, bound = _slope(rows, c, H)
+            st = _claim(claims, id_, name, c)["statistic"]
+            assert st["slope"] == pytest.approx(slope, rel=1e-9)
+            assert st["kind"] == ("lower bound" if bound else "exact")
+        assert _claim(claims, id_, name, "ntsmc")["verdict"] == "no"
+    fixed = [c for c in claims if c["id"].startswith("fixed_time") and c["verdict"] == "yes"]
+    assert not [c for c in fixed if c["controller"].startswith("ntsmc")]
+    assert not [c for c in fixed if c["id"] == "fixed_time_limited"]
+
+
+# ---------------------------------------------------------------------------------- quoted numbers
+
+def test_numbers_quoted_in_the_text(claims):
+    """Numbers RESULTS.md's prose quotes, recomputed from the committed results and runs."""
+    from ftsmc.derive import settling_cli
+    from ftsmc.derive import bounds as B
+    sc = B.load_scenario(None, [])
+    gains, n = B.scenario_gains(sc)
+    d = B.design(gains, n)
+    obs = settling_cli.observed_worst(sc, 10)
+    x = obs["observer_worst"]["thresholds"].index(0.5)
+    quoted = {
+        "least total without the observer stage": f"{d.total_least:.3g} s",
+        "reach bound": f"{d.reach.T_least:.3g} s",
+        "slide bound": f"{d.slide.Ts_exact:.3g} s",
+        "observer stage at 0.5": f"{obs['observer_worst']['times'][x]:.3g} s",
+        "total with the observer stage": f"{settling_cli.with_observer(d, obs)[x]:.3g} s",
+        "rescaled reach ratio": f"{obs['reach_ratio_worst']:.3g}",
+    }
+    for what, value in quoted.items():
+        assert f"{what} {value}" in TEXT, f"RESULTS.md should quote '{what} {value}'"
+    mc = json.loads((CAMPAIGNS / "montecarlo" / "summary.json").read_text())
+    late = _claim(mc["claims"], "tracking_accuracy", "montecarlo")["statistic"]
+    fc = late["proposed_inputs"]["plant.Fc"]
+    assert f"Fc {fc['late_median']:.3g} N m against {fc['other_median']:.3g} N m" in TEXT
+    amp = late["proposed_inputs"]["dist.amp"]
+    assert f"amplitude factor {amp['late_median']:.3g} against {amp['other_median']:.3g}" in TEXT

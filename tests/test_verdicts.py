@@ -1,5 +1,14 @@
-"""Verdicts with a tie tolerance (runtime.verdicts), shared by RESULTS.md, campaigns and the notebook."""
+"""The rules of SPEC §12 (runtime.verdicts), each against an independent reference: censored
+quantiles against sorting with the censored runs at +inf, the paired bootstrap against a plain
+NumPy resampling of pairs, dominance against its definition written out, the fixed-time slope
+against closed-form settling-time curves (a finite-time law must never pass)."""
+import math
+
+import numpy as np
+import pytest
+
 from ftsmc.runtime import verdicts
+from ftsmc.runtime.verdicts import censored, dominance, fixed_time, paired, section4
 
 
 def test_ties_and_smallest():
@@ -8,12 +17,170 @@ def test_ties_and_smallest():
     assert verdicts.smallest({"a": 1.0, "b": 1.05}, "a") == "yes"
     assert verdicts.smallest({"a": 1.0, "b": 1.05}, "b") == "no"
     assert verdicts.smallest({"a": float("nan"), "b": 2.0}, "b") == "yes"
+    assert verdicts.smallest({"a": math.inf, "b": 2.0}, "a") == "no"      # censored loses to settled
+    assert verdicts.smallest({"a": None, "b": math.inf}, "a") == "inconclusive"
     assert verdicts.best({"a": None, "b": float("inf")}) == []
 
 
 def test_combine():
-    assert verdicts.combine(["yes", "yes"]) == "yes"
-    assert verdicts.combine(["yes", "tie"]) == "tie"
-    assert verdicts.combine(["yes", "no"]) == "partly"
-    assert verdicts.combine(["no", "no"]) == "no"
-    assert "within 1%" in verdicts.table([("c", "yes", "e")])
+    c = verdicts.combine
+    assert c(["yes", "yes"]) == "yes"
+    assert c(["yes", "tie"]) == "tie"
+    assert c(["yes", "no"]) == "partly"
+    assert c(["tie", "no"]) == "no"                 # a tie and a loss: nowhere strictly better
+    assert c(["no", "no"]) == "no"
+    assert c(["yes", "inconclusive"]) == "inconclusive"
+    assert c(["inconclusive", "no"]) == "no"
+    assert c([]) == "inconclusive"
+    with pytest.raises(ValueError, match="verdict must be one of"):
+        verdicts.claim("x", "proposed", "arm2pm", "compare", "maybe", {}, "text", "words")
+    assert "within 1%" in verdicts.table([verdicts.claim("x", "p", "r", "c", "yes", {}, "c", "e")])
+
+
+def _sorted_quantile(times, q, horizon):
+    """Independent: the censored runs at +inf, then the smallest x with (rank / n) >= q."""
+    t = np.sort(np.where(np.isnan(times), np.inf, times))
+    k = max(int(math.ceil(q * t.size - 1e-9)) - 1, 0)
+    return f"> {horizon:g}" if math.isinf(t[k]) else float(t[k])
+
+
+@pytest.mark.parametrize("n_cens", [0, 1, 7, 60, 100])
+def test_censored_quantiles_against_sorting(n_cens):
+    rng = np.random.default_rng(n_cens)
+    t = np.concatenate([rng.uniform(0.5, 5.9, 100 - n_cens), np.full(n_cens, np.nan)])
+    rng.shuffle(t)
+    s = censored.summary(t, 6.0)
+    assert s["runs"] == 100 and s["censored"] == n_cens
+    for key, q in censored.QUANTILES.items():
+        assert s[key] == _sorted_quantile(t, q, 6.0), key
+    if n_cens:
+        assert s["max"] == "> 6"                     # never the largest settled run
+    if n_cens > 50:
+        assert s["median"] == "> 6"
+    with pytest.raises(ValueError, match="not below the horizon"):
+        censored.summary([1.0, 6.0], 6.0)
+
+
+def test_dropping_censored_runs_would_bias_the_quantile():
+    """The issue's case: 41 of 1000 runs never settle; the p90 of the settled runs alone is lower."""
+    rng = np.random.default_rng(3)
+    t = np.concatenate([rng.uniform(0.5, 5.99, 959), np.full(41, np.nan)])
+    kept = np.quantile(t[np.isfinite(t)], 0.9)
+    assert censored.quantile(t, 0.9, 6.0) > kept
+
+
+def _plain_bootstrap(a, b, seed, n=4000):
+    """Independent: resample pairs with NumPy, percentile interval of the median ratio."""
+    r = np.log(a) - np.log(b)
+    idx = np.random.default_rng(seed).integers(0, r.size, (n, r.size))
+    med = np.median(r[idx], axis=1)
+    return np.exp(np.quantile(med, [0.025, 0.975]))
+
+
+def test_paired_interval_against_plain_resampling():
+    rng = np.random.default_rng(1)
+    b = rng.uniform(0.8, 2.0, 400)
+    a = b * rng.normal(1.03, 0.02, b.size)           # 3 % slower, spread 2 %
+    r = paired.compare(a, b, horizon=6.0, floor=2e-4)
+    lo, hi = _plain_bootstrap(a, b, 5)
+    assert r["outcome"] == "slower"
+    assert r["ci"][0] == pytest.approx(lo, rel=2e-3) and r["ci"][1] == pytest.approx(hi, rel=2e-3)
+    assert r["median_ratio"] == pytest.approx(np.median(a / b), rel=1e-6)    # even n: geometric mid-pair
+
+
+def test_paired_outcomes_and_censoring():
+    b = np.linspace(1.0, 2.0, 50)
+    assert paired.compare(b, b, 6.0, 2e-4)["outcome"] == "tie"
+    r = paired.compare(0.95 * b, b, 6.0, 2e-4)
+    assert r["outcome"] == "faster" and r["median_ratio"] == pytest.approx(0.95)
+    assert paired.compare(1.005 * b, b, 6.0, 2e-4)["outcome"] == "tie"
+    noisy = b * np.where(np.arange(b.size) % 2, 1.04, 0.97)       # half faster, half slower
+    assert paired.compare(noisy, b, 6.0, 2e-4)["outcome"] == "inconclusive"
+    a = b.copy()
+    a[:45] = np.nan                                  # most of A never settles: slower than any settled B
+    r = paired.compare(a, np.full(50, 5.99), 6.0, 2e-4)
+    assert r["outcome"] == "slower" and r["median_ratio"] == "inf" and r["ci"][0] == "inf" and r["censored_a"] == 45
+    a[:30] = np.nan
+    a[30:] = 1.0                                     # 60 % censored, 40 % much faster: the interval straddles
+    assert paired.compare(a, np.full(50, 5.99), 6.0, 2e-4)["outcome"] == "inconclusive"
+    both = paired.compare(np.full(10, np.nan), np.full(10, np.nan), 6.0, 2e-4)
+    assert both["outcome"] == "tie" and both["median_ratio"] == 1.0   # two censored runs tie
+    assert paired.compare(b, b, 6.0, 2e-4, seed=1) == paired.compare(b, b, 6.0, 2e-4, seed=1)
+
+
+def _dominates_by_definition(a, b, tol=0.01):
+    worse = [x > y + tol * max(abs(x), abs(y)) for x, y in zip(a, b)]
+    better = [x < y - tol * max(abs(x), abs(y)) for x, y in zip(a, b)]
+    return not any(worse) and any(better)
+
+
+def test_dominance():
+    # the issue's pareto rows: equal torque, 5.6 % faster dominates; 1.7 % faster at equal torque too
+    assert dominance.dominates((73.65, 1.140), (73.65, 1.208))
+    assert dominance.dominates((80.0, 1.006), (80.0, 1.023))
+    assert not dominance.dominates((80.0, 1.0207), (80.0, 1.023))         # 0.2 %: a tie
+    assert dominance.dominates((80.5, 1.0), (80.0, 1.1))                  # 0.6 % more torque: within tolerance
+    assert not dominance.dominates((82.0, 1.0), (80.0, 1.1))              # 2.5 % more torque
+    assert dominance.dominates((60.0, 2.0), (61.0, math.inf))             # settled beats censored
+    assert not dominance.dominates((60.0, math.inf), (61.0, 2.0))
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(1, 2, (300, 2))
+    for a, b in zip(pts[:150], pts[150:]):
+        assert dominance.dominates(a, b) == _dominates_by_definition(a, b)
+    f = dominance.front([(1, 3), (2, 2), (3, 1), (2, 3), (3, 3), (1, math.nan)])
+    assert f == [(1, 3), (2, 2), (3, 1)]
+    hits = dominance.beaten(f, {"x": [(2.0, 1.5)]})
+    assert hits == [{"law": "x", "point": [2.0, 1.5], "beats": [2, 2]}]
+
+
+C = np.array([0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100, 200.0])
+
+
+def test_fixed_time_slope_separates_fixed_from_finite_time():
+    curves = {"proposed": (C, 3.0 - 2.0 / (1 + C)),         # levels off: slope ~ 0.006 over 20..200
+              "slow": (C, 1.0 + 0.1 * np.log(C + 1)),       # still growing a little: inconclusive
+              "ntsmc": (C, 0.5 * C ** 0.6)}                  # finite time: T ~ c^0.6
+    res = fixed_time.judge(curves, horizon=1e3, floor=2e-4, limited=False)
+    assert res["proposed"][0] == "yes" and res["proposed"][1]["slope"] < 0.05
+    assert res["slow"][0] == "inconclusive"
+    assert res["ntsmc"][0] == "no" and res["ntsmc"][1]["slope"] == pytest.approx(0.6, rel=1e-9)
+    # independent slope: ordinary least squares over the top decade
+    top = C >= 20
+    x, y = np.log10(C[top]), np.log10(3.0 - 2.0 / (1 + C[top]))
+    ref = ((x - x.mean()) * (y - y.mean())).sum() / ((x - x.mean()) ** 2).sum()
+    assert res["proposed"][1]["slope"] == pytest.approx(ref, rel=1e-9)
+    # with torque limits no law gets "yes"
+    assert fixed_time.judge(curves, 1e3, 2e-4, limited=True)["proposed"][0] == "inconclusive"
+
+
+def test_fixed_time_cannot_pass_a_finite_time_law():
+    """A range of c over which the finite-time law looks level cannot separate the laws."""
+    flat = {"proposed": (C, np.full(C.size, 1.2)), "ntsmc": (C, 1.0 + 0.01 * np.log10(C + 1))}
+    res = fixed_time.judge(flat, 1e3, 2e-4, limited=False)
+    assert {v for v, _, _ in res.values()} == {"inconclusive"}
+    assert "cannot separate" in res["proposed"][2]
+    narrow = {"proposed": (C[:5], np.full(5, 1.2)), "ntsmc": (C[:5], C[:5] ** 0.6)}
+    assert "decades" in fixed_time.judge(narrow, 1e3, 2e-4, limited=False)["proposed"][2]
+    same = {"proposed": (C, C ** 0.2), "ntsmc": (C, C ** 0.3)}
+    v = fixed_time.judge(same, 1e3, 2e-4, limited=False)
+    assert v["proposed"][0] == "inconclusive" and v["ntsmc"][0] == "no"
+    worse = fixed_time.judge({"proposed": (C, C ** 0.2), "ntsmc": (C, C ** 0.15)}, 1e3, 2e-4, limited=False)
+    assert worse["proposed"][0] == "no" and "not below" in worse["proposed"][2]      # not below ntsmc's
+    assert worse["ntsmc"][0] == "inconclusive" and "cannot separate" in worse["ntsmc"][2]
+
+
+def test_fixed_time_censoring_gives_a_lower_bound():
+    T = 0.5 * C ** 0.6
+    T[C >= 100] = np.nan                              # beyond a 10 s horizon at the top
+    f = fixed_time.top_decade_slope(C, T, horizon=10.0, floor=2e-4)
+    assert f["kind"] == "lower bound" and 0.25 < f["slope"] < 0.6
+    T[C == 20] = np.nan                               # censored below the middle: no bound
+    assert fixed_time.top_decade_slope(C, T, 10.0, 2e-4)["kind"] == "unknown"
+
+
+def test_observer_time_is_the_last_exceedance():
+    t = np.arange(10.0)
+    err = np.array([5, 3, 0.1, 0.6, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+    assert section4.last_above(t, err, 0.5) == 3.0
+    assert section4.last_above(t, err, 10.0) == 0.0
+    assert section4.last_above(t, err, 0.05) is None           # still above at the end: censored

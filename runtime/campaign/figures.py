@@ -2,15 +2,17 @@
 
 Figure kinds (a campaign file's ``figures`` list):
 
-- ``scaling``: worst settling time (max over joints and draws) and peak |tau| against the initial
-  error scale c, per controller (log axes);
-- ``ecdf``: empirical CDF of the worst-joint settling time per controller (runs that did not settle
-  keep the curve below 1);
+- ``scaling``: worst settling time (max over joints and draws; a point where some draw did not
+  settle is drawn at the horizon with an open marker) and peak |tau| against the initial error
+  scale c, per controller (log axes), with the top-decade slope of the fixed-time test (SPEC §12)
+  in the legend;
+- ``ecdf``: Kaplan-Meier CDF of the worst-joint settling time per controller (runs censored at the
+  horizon keep the curve below 1; their number is in the legend);
 - ``pareto``: worst settling time against peak |tau| along a gain sweep, per controller, its Pareto
   front marked;
 - ``observers``: observer RMS error against the high-pass chattering measure along a gain sweep
   (one line per value of the further grid dimensions that act on the observer, e.g. beta_a of the
-  AFTDO).
+  AFTDO; a marker per grid point, the first and last labelled with their value).
 
 "Worst" is the max over joints; a run that did not settle (or diverged) counts as not settled.
 """
@@ -22,9 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import files
+from ..verdicts import censored, fixed_time
+from ..verdicts.dominance import front
 from .execute import worst
 from .spec import Campaign
-from .summary import front, per_point, sweep_key, sweep_lines
+from .summary import per_point, sweep_key, sweep_lines
 
 _STYLES = ("-", "--", ":", "-.")
 
@@ -36,41 +40,62 @@ def _fig(ncols: int = 1, nrows: int = 1, w: float = 6.0, h: float = 4.0):
 
 
 def _ecdf(camp: Campaign, rows, ax) -> None:
-    from ..plots import controller_color
+    from ..plots import controller_color, controller_style
+    H = float(camp.base["horizon"])
     for k, (metric, tol) in enumerate((("settling_time", "1e-3"), ("settling_time_1e-2", "1e-2"))):
         for i, c in enumerate(camp.controllers):
-            st = np.sort(worst(rows[rows.controller == c], metric))
-            y = np.arange(1, st.size + 1) / st.size
-            ax[0, k].step(st[np.isfinite(st)], y[np.isfinite(st)], where="post", label=c,
-                          color=controller_color(c, i))
-        ax[0, k].set(xlabel=f"settling time to {tol} rad, worst joint (s)", ylabel="fraction of runs settled",
-                     title=f"{camp.name}: ECDF at {tol} rad ({camp.n_runs} samples per controller)")
+            st = worst(rows[rows.controller == c], metric)
+            t, f = censored.curve(st, H)
+            n_cens = censored.split(st)[1]
+            ax[0, k].step(t, f, where="post", label=f"{c} ({n_cens} censored)", color=controller_color(c, i),
+                          ls=controller_style(c, i)["ls"], zorder=2 + len(camp.controllers) - i)
+        ax[0, k].set(xlabel=f"settling time to {tol} rad, worst joint (s)", ylabel="fraction settled (Kaplan-Meier)",
+                     title=f"{camp.name}: CDF at {tol} rad ({camp.n_runs} samples per controller, censored at {H:g} s)")
 
 
 def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
-    from ..plots import controller_color
+    from ..plots import controller_color, controller_style
     key = sweep_key(camp)
+    H = float(camp.base["horizon"])
+    n_c = len(camp.controllers)
     for i, c in enumerate(camp.controllers):
         sw = per_point(camp, rows, c)
-        col = controller_color(c, i)
+        col, style = controller_color(c, i), controller_style(c, i)
+        z = 2 + n_c - i                                   # the first controller (proposed) on top
         for n, (rest, pts) in enumerate(sweep_lines(camp, sw)):
             label = c + "".join(f", {k.rsplit('.', 1)[-1]} = {v:g}" for k, v in rest.items())
-            ls = _STYLES[n % len(_STYLES)]
+            ls = _STYLES[n % len(_STYLES)] if rest else style["ls"]
             st = np.array([np.nan if p["settling_worst"] is None else p["settling_worst"] for p in pts])
             if kind == "scaling":
                 x = np.array([p[key] for p in pts], float)
-                ax[0, 0].plot(x, st, "o" + ls, color=col, label=label, ms=3)
-                ax[0, 1].plot(x, [p["peak_tau"] for p in pts], "o" + ls, color=col, label=label, ms=3)
+                fit = fixed_time.top_decade_slope(x, st, H, camp.base["h"])
+                slope = "n/a" if fit["slope"] is None else ("≥ " if fit["kind"] == "lower bound" else "") + f"{fit['slope']:.2f}"
+                ax[0, 0].plot(x, st, ls=ls, marker=style["marker"], color=col, label=f"{label} (slope {slope})",
+                              ms=4, zorder=z)
+                cens = np.isnan(st)
+                if cens.any():
+                    ax[0, 0].plot(x[cens], np.full(cens.sum(), H), ls="none", marker=style["marker"], mfc="none",
+                                  color=col, ms=7, zorder=z)
+                ax[0, 1].plot(x, [p["peak_tau"] for p in pts], ls=ls, marker=style["marker"], color=col, label=label,
+                              ms=4, zorder=z)
             elif kind == "observers":
-                ax[0, 0].plot([p["chattering_hp"] for p in pts], [p["observer_rms"] for p in pts], "o" + ls,
-                              color=col, label=label, ms=3)
+                xs, ys = [p["chattering_hp"] for p in pts], [p["observer_rms"] for p in pts]
+                ax[0, 0].plot(xs, ys, ls=ls, marker=style["marker"], color=col, label=label, ms=5, zorder=z)
+                for p, xv, yv in ((pts[0], xs[0], ys[0]), (pts[-1], xs[-1], ys[-1])):
+                    ax[0, 0].annotate(f"×{p[key]:g}", (xv, yv), xytext=(4, 3), textcoords="offset points",
+                                      fontsize=7, color=col)
         if kind == "pareto":
             ax[0, 0].plot([p["peak_tau"] for p in sw], [np.nan if p["settling_worst"] is None else p["settling_worst"]
-                                                        for p in sw], "o", color=col, ms=3, alpha=0.5)
-            pareto = front(sw)
+                                                        for p in sw], ls="none", marker=style["marker"], color=col,
+                          ms=3, alpha=0.5)
+            pareto = front([(p["peak_tau"], p["settling_worst"]) for p in sw])
             if pareto:
-                ax[0, 0].plot(*zip(*pareto), "s-", color=col, ms=5, mfc="none", label=c)
+                ax[0, 0].plot(*zip(*pareto), ls=style["ls"], marker=style["marker"], color=col, ms=5, mfc="none",
+                              label=c, zorder=z)
     if kind == "scaling":
+        top = max(v for v in camp.grid[0][1]) / 10
+        ax[0, 0].axvspan(top, max(camp.grid[0][1]), color="0.9", zorder=0, label="top decade (slope fit)")
+        ax[0, 0].axhline(H, color="0.5", ls=":", lw=0.8, label=f"horizon {H:g} s (open: not settled)")
         ax[0, 0].set(xlabel="initial error scale c (rad)", ylabel="worst settling time (s)",
                      title="settling time (max over joints and directions)")
         ax[0, 1].set(xlabel="initial error scale c (rad)", ylabel="peak |tau| (N m)",
@@ -80,7 +105,7 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
                      title=f"{camp.name}: {key} swept; lines: Pareto fronts")
     else:
         ax[0, 0].set(xlabel="chattering_hp, median (N m)", ylabel="observer RMS error, median (rad/s²)",
-                     title=f"{camp.name}: sweep of {key}")
+                     title=f"{camp.name}: sweep of {key} (×: its value at the ends)")
     for a in ax.ravel():
         _log_where_positive(a)
 

@@ -49,7 +49,7 @@ import numpy as np
 from .. import robots, scenario as scenario_mod
 from ..simulate import ALL_IDS
 
-BUILTIN = ("scaling", "montecarlo", "pareto", "observers", "montecarlo_ur5")
+BUILTIN = ("scaling", "scaling_limits", "montecarlo", "pareto", "observers", "montecarlo_ur5")
 _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samples", "chunk", "figures",
         "set", "initial", "scale", "grid", "sample"}
 _DISTS = {"uniform": 2, "loguniform": 2, "normal": 2, "choice": None}

@@ -1,0 +1,159 @@
+"""What a campaign's rows say about the paper's claims, by the rules of SPEC §12 (runtime.verdicts).
+
+Which claims a campaign judges follows from its figures: ``scaling`` (a sweep of c) the fixed-time
+slope test (with torque limits: its practical effect), ``ecdf`` (Monte-Carlo samples) the paired
+settling-time comparison and the late exits from the settling band, ``pareto`` dominance of
+settling time and peak torque, ``observers`` the observer accuracy at the default gains and the
+accuracy/chattering trade-off. Every claim is a runtime.verdicts claim record.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import stats
+
+from .. import scenario as scenario_mod
+from ..verdicts import censored, dominance, fixed_time, paired
+from ..verdicts.rules import above, claim, combine, fmt, smallest
+from . import summary
+from .execute import worst
+from .spec import Campaign
+
+
+def campaign_claims(camp: Campaign, rows, per: dict) -> list[dict]:
+    """The claims of ``camp`` from its ``rows`` and ``per`` (summary's per-controller statistics)."""
+    out = []
+    if "scaling" in camp.figures and summary.sweep_key(camp) == "c":
+        out += _fixed_time(camp, per)
+    if "ecdf" in camp.figures and "proposed" in per:
+        out += [_fastest(camp, rows), _late_exits(camp, rows)]
+    if "pareto" in camp.figures and "proposed" in per and camp.grid:
+        out.append(_pareto(camp, per))
+    if "observers" in camp.figures and "proposed" in per and camp.grid:
+        out += _observers(camp, per)
+    return out
+
+
+def _mk(camp: Campaign, id_: str, controller: str, verdict: str, stat: dict, text: str, words: str) -> dict:
+    return claim(id_, controller, camp.base["model"], camp.name, verdict, stat, text, words)
+
+
+def _horizon(camp: Campaign) -> float:
+    return float(camp.base["horizon"])
+
+
+def limited(camp: Campaign) -> bool:
+    """Whether the campaign's scenario has a finite torque limit on some joint (SPEC §9)."""
+    return any(math.isfinite(v) for v in scenario_mod.tau_max(camp.base, camp.n_joints))
+
+
+def _fixed_time(camp: Campaign, per: dict) -> list[dict]:
+    lim = limited(camp)
+    curves = {c: ([p["c"] for p in per[c]["sweep"]],
+                  [math.nan if p["settling_worst"] is None else p["settling_worst"] for p in per[c]["sweep"]])
+              for c in per}
+    res = fixed_time.judge(curves, _horizon(camp), camp.base["h"], lim)
+    id_ = "fixed_time_limited" if lim else "fixed_time"
+    text = ("{c}: with torque limits, settling time against c (practical effect; no law is fixed-time)" if lim
+            else "{c}: settling time levels off as the initial error c grows (fixed time)")
+    out = []
+    for c, (v, stat, why) in res.items():
+        Ts = ", ".join(f"{fmt(x, 3)}: {fmt(_t(t, _horizon(camp)), 3)}" for x, t in zip(stat["c"], stat["T"]))
+        out.append(_mk(camp, id_, c, v, stat, text.format(c=c), f"{why}; worst T (s) at c (rad) {Ts}"))
+    return out
+
+
+def _t(v, horizon):
+    return above(horizon) if v is None else v
+
+
+def _times(camp: Campaign, rows, c: str, metric: str) -> np.ndarray:
+    r = rows[rows.controller == c].sort_values("run")
+    return worst(r, metric)
+
+
+def _fastest(camp: Campaign, rows) -> dict:
+    H, h = _horizon(camp), camp.base["h"]
+    tol = camp.base.get("settle_tol", 1e-3)
+    stat, words, verdicts = {}, [], []
+    for metric, x in (("settling_time", tol), ("settling_time_1e-2", 1e-2)):
+        T = {c: _times(camp, rows, c, metric) for c in camp.controllers}
+        against = {c: paired.compare(T["proposed"], T[c], H, h) for c in camp.controllers if c != "proposed"}
+        v = combine([paired.OUTCOME_VERDICT[r["outcome"]] for r in against.values()])
+        verdicts.append(v)
+        stat[f"{x:g}"] = {"verdict": v, "against": against,
+                          "summary": {c: censored.summary(T[c], H) for c in camp.controllers}}
+        words.append(f"at {x:g} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
+    return _mk(camp, "fastest_settling", "proposed", combine(verdicts), {"samples": camp.n_runs, "thresholds": stat},
+               f"proposed settles faster than every other law (paired over {camp.n_runs} samples: median "
+               "T_proposed/T_other, 95 % bootstrap interval)", "; ".join(words))
+
+
+def _late_exits(camp: Campaign, rows) -> dict:
+    """Runs that reached 1e-2 rad in the first half but were outside the settling band (1e-3 rad)
+    in the second half: the steady error, not the convergence, sets their settling time."""
+    half = _horizon(camp) / 2
+    frac, late_of = {}, {}
+    for c in camp.controllers:
+        t1, t2 = _times(camp, rows, c, "settling_time"), _times(camp, rows, c, "settling_time_1e-2")
+        late = (t2 <= half) & ~(t1 <= half)              # NaN (censored) counts as after the half
+        late_of[c] = late
+        frac[c] = float(late.mean())
+    v = smallest(frac, "proposed")
+    r = rows[rows.controller == "proposed"].sort_values("run")
+    late = late_of["proposed"]
+    assoc = {}
+    for key, _ in camp.sample:
+        x = r[key].to_numpy(float)
+        if late.any() and (~late).any():
+            p = float(stats.mannwhitneyu(x[late], x[~late]).pvalue)
+            assoc[key] = {"late_median": float(np.median(x[late])), "other_median": float(np.median(x[~late])), "p": p}
+    strong = sorted(assoc, key=lambda k: assoc[k]["p"])[:3]
+    stat = {"half": half, "fraction": frac, "late": {c: int(v.sum()) for c, v in late_of.items()},
+            "proposed_inputs": assoc}
+    return _mk(camp, "tracking_accuracy", "proposed", v, stat,
+               "higher tracking accuracy: fewest late exits from the settling band",
+               "share of runs settled to 1e-2 rad by " f"{half:g} s but outside 1e-3 rad after it: "
+               + ", ".join(f"{c} {100 * f:.1f} %" for c, f in frac.items())
+               + "; proposed's late runs against the others (median, Mann-Whitney p): "
+               + ", ".join(f"{k} {assoc[k]['late_median']:.3g} vs {assoc[k]['other_median']:.3g} (p = {assoc[k]['p']:.2g})"
+                           for k in strong))
+
+
+def _pareto(camp: Campaign, per: dict) -> dict:
+    H = _horizon(camp)
+    pts = {c: [(p["peak_tau"], math.inf if p["settling_worst"] is None else p["settling_worst"]) for p in per[c]["sweep"]
+               if p["peak_tau"] is not None] for c in per}
+    claimed = dominance.front(pts["proposed"])
+    hits = dominance.beaten(claimed, {c: [q for q in v if math.isfinite(q[1])] for c, v in pts.items() if c != "proposed"})
+    sat = {c: {(p["peak_tau"], p["settling_worst"]): p["time_saturated"] for p in per[c]["sweep"]} for c in per}
+    for d in hits:
+        d["time_saturated"] = sat[d["law"]].get(tuple(d["point"]))
+        d["beats_time_saturated"] = sat["proposed"].get(tuple(d["beats"]))
+    laws = sorted({d["law"] for d in hits}, key=list(per).index)
+    stat = {"objectives": ["peak_tau", "settling_worst"], "front": [list(p) for p in claimed], "dominated_by": hits,
+            "horizon": H}
+    words = "; ".join(f"{d['law']} {fmt(d['point'][1])} s at {fmt(d['point'][0])} N m (at the limit "
+                      f"{fmt(d['time_saturated'], 3)} s) beats {fmt(d['beats'][1])} s at {fmt(d['beats'][0])} N m"
+                      for d in hits[:6])
+    return _mk(camp, "pareto", "proposed", "no" if hits else "yes", stat,
+               "no other law reaches a lower worst settling time at the same or lower peak torque",
+               f"front points of proposed dominated by {', '.join(laws) or 'none'} ({len(hits)} pairs, 1 % tolerance)"
+               + (f": {words}" if words else ""))
+
+
+def _observers(camp: Campaign, per: dict) -> list[dict]:
+    at1 = {c: (summary.at_default(camp, per[c]["sweep"]) or {}).get("observer_rms") for c in per}
+    at1 = {c: math.nan if v is None else v for c, v in at1.items()}
+    pts = {c: [(p["chattering_hp"], p["observer_rms"]) for p in per[c]["sweep"]] for c in per}
+    claimed = dominance.front(pts["proposed"])
+    hits = dominance.beaten(claimed, {c: dominance.front(v) for c, v in pts.items() if c != "proposed"})
+    laws = sorted({d["law"] for d in hits}, key=list(per).index)
+    return [_mk(camp, "observer_accuracy", "proposed", smallest(at1, "proposed"), {"observer_rms_at_default": at1},
+                "at the default gains the AFTDO has the smallest observer RMS error",
+                ", ".join(f"{c} {fmt(v)}" for c, v in at1.items())),
+            _mk(camp, "observer_tradeoff", "proposed", "no" if hits else "yes",
+                {"objectives": ["chattering_hp", "observer_rms"], "front": [list(p) for p in claimed], "dominated_by": hits},
+                "no other observer is more accurate at no more chattering than the AFTDO somewhere on its sweep",
+                f"AFTDO front points dominated by {', '.join(laws) or 'none'} ({len(hits)} pairs, 1 % tolerance)")]
