@@ -211,12 +211,14 @@ def run_compare(args) -> int:
             md += ["| " + " | ".join([r[0]] + [_fmt(v) for v in r[1:]]) + " |" for r in rows]
         else:
             md = joint_tables(table, args.case, joints)
-        st = ["", "Settling time (s, max over joints) per case:", "",
-              "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " |",
-              "|---|" + "---|" * len(table["proposed"])]
+        over = verdicts.above(scen["horizon"])            # a case not settled by the horizon: censored (SPEC §12)
+        st = ["", f"Settling time (s, max over joints) per case ('{over}': not settled by the horizon, censored):", "",
+              "| controller | " + " | ".join(f"case {k}" for k in sorted(table["proposed"])) + " | censored |",
+              "|---|" + "---|" * (len(table["proposed"]) + 1)]
         for cid, per_case in table.items():
             vals = [None if None in m["settling_time"] else max(m["settling_time"]) for _, m in sorted(per_case.items())]
-            st.append(f"| {cid} | " + " | ".join(_fmt(v) for v in vals) + " |")
+            st.append(f"| {cid} | " + " | ".join(over if v is None else _fmt(v) for v in vals)
+                      + f" | {vals.count(None)} |")
         stage.write("table.md", "\n".join(md + st) + "\n")
         stage.write("metrics.json", files.json_text({c: {str(k): m for k, m in pc.items()} for c, pc in table.items()}))
         print("\n".join(md + st))

@@ -58,7 +58,7 @@ from matplotlib.figure import Figure
 from . import metrics
 
 __all__ = ["single_run_figures", "cases_figures", "compare_figures", "indices", "controller_color", "controller_style",
-           "draw", "envelope",
+           "draw", "envelope", "styled",
            "case_label", "CONTROLLER_COLORS", "CONTROLLER_NAMES", "OBSERVER_IDS"]
 
 #: One colour per controller id, the same in every figure.
@@ -215,18 +215,27 @@ def draw(ax, series, log: bool = False, window=None):
                 tc, lo, hi = envelope(t, v, t0, t1, cols)
                 ax.fill_between(tc, lo, hi, step="mid", color=kw.get("color"), alpha=0.45, lw=0,
                                 zorder=kw.get("zorder"))
-                kw.update(marker=None)
+                t, v = tc, (lo + hi) / 2                      # markers (if any) on the band's middle
+                _markers(ax, t, v, kw)
                 ax.plot(tc, hi, drawstyle="steps-mid", **{**kw, "lw": 0.6})
                 ax.plot(tc, lo, drawstyle="steps-mid", **{**kw, "lw": 0.6, "label": "_"})
                 continue
-        if isinstance(kw.get("markevery"), tuple):          # (start, step) as fractions of the samples
-            a, b = kw.pop("markevery")
-            k = slice(int(a * len(t)), None, max(1, int(b * len(t))))
-            marks = {key: kw.pop(key) for key in ("marker", "ms", "mfc") if key in kw}
-            ax.plot(t[k], v[k], ls="none", color=kw.get("color"), zorder=20, **marks)    # markers above every line
-            ax.plot(t, v, **kw, **({"marker": marks["marker"], "markevery": [0], **marks} if "marker" in marks else {}))
-            continue
+        _markers(ax, t, v, kw)
         ax.plot(t, v, **kw)
+
+
+def _markers(ax, t, v, kw: dict) -> None:
+    """Markers of a series with ``markevery=(start, step)`` (fractions of its samples) drawn on
+    their own above every line, so that a curve hidden under another still shows; ``kw`` keeps
+    one marker at the first sample (for the legend)."""
+    if not isinstance(kw.get("markevery"), tuple):
+        return
+    a, b = kw.pop("markevery")
+    k = slice(int(a * len(t)), None, max(1, int(b * len(t))))
+    marks = {key: kw[key] for key in ("marker", "ms", "mfc") if key in kw}
+    if "marker" in marks:
+        ax.plot(t[k], v[k], ls="none", color=kw.get("color"), zorder=20, **marks)
+        kw["markevery"] = [0]
 
 
 def _window_limits(series, window, log: bool = False):
@@ -368,7 +377,7 @@ def _overlay(items, field, ref=None, envelope: bool = False):
     return series
 
 
-def _styled(keys: list[str], n: int) -> list[dict]:
+def styled(keys: list[str], n: int) -> list[dict]:
     """Per run: its controller's line style, a marker every tenth of the samples (offset per run,
     so that markers of overlapping curves do not coincide), the first drawn last (on top)."""
     out = []
@@ -574,7 +583,7 @@ def compare_figures(trajs: dict, out_dir, settle_tol: float = 1e-3, metrics: dic
     runs = [trajs[k] for k in labels]
     colors = [controller_color(k if k in CONTROLLER_COLORS else tr.controller, i) for i, (k, tr) in enumerate(trajs.items())]
     items = [(CONTROLLER_NAMES.get(k, k), c, tr, st)
-             for k, c, tr, st in zip(labels, colors, runs, _styled([tr.controller if k not in CONTROLLER_COLORS else k
+             for k, c, tr, st in zip(labels, colors, runs, styled([tr.controller if k not in CONTROLLER_COLORS else k
                                                                     for k, tr in zip(labels, runs)], len(runs)))]
     n = runs[0].q.shape[1]
     nc = len(runs)

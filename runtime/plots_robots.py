@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .plots import CONTROLLER_NAMES, ENVELOPE, controller_color, controller_style, draw
+from .plots import CONTROLLER_NAMES, ENVELOPE, controller_color, draw, styled
 
 
 def norm_figures(trajs: dict, out_dir, settle_tol: float, tau_max, joints: list[str]) -> list[Path]:
@@ -20,11 +20,10 @@ def norm_figures(trajs: dict, out_dir, settle_tol: float, tau_max, joints: list[
     tau_max = np.asarray(tau_max, float)
     fig = Figure(figsize=(12, 7.5), layout="constrained")
     ax = fig.subplots(2, 1, sharex=True)
-    items = list(enumerate(trajs.items()))
-    for k, (i, (cid, tr)) in enumerate(reversed(items)):     # the first (proposed) drawn last, on top
-        kw = dict(color=controller_color(cid, i), lw=1.0, label=CONTROLLER_NAMES.get(cid, cid), zorder=2 + k,
-                  ls=controller_style(cid, i)["ls"])
-        ax[0].plot(tr.t, np.abs(tr.e1).max(axis=1), **kw)
+    styles = styled(list(trajs), len(trajs))               # line style, markers; the first (proposed) on top
+    for i, (cid, tr) in enumerate(trajs.items()):
+        kw = dict(color=controller_color(cid, i), lw=1.0, label=CONTROLLER_NAMES.get(cid, cid), **styles[i])
+        draw(ax[0], [(tr.t, np.abs(tr.e1).max(axis=1), kw)])
         ratio = np.abs(tr.tau) / np.where(np.isfinite(tau_max), tau_max, np.inf)
         draw(ax[1], [(tr.t, ratio.max(axis=1), dict(kw, envelope=True))])
     ax[0].axhline(settle_tol, color="0.3", ls=":", lw=1.0, label=f"{settle_tol:g} rad")

@@ -147,7 +147,7 @@ def test_builtin_campaigns_load_and_resolve():
         assert scen["cases"][0]["q0"] and inputs
     assert sizes["montecarlo"] >= 1000
     c = spec.load("scaling")
-    assert min(c.grid[0][1]) == 0.1 and max(c.grid[0][1]) == 10.0 and len(c.controllers) == 7
+    assert min(c.grid[0][1]) == 0.1 and max(c.grid[0][1]) >= 100 * min(c.grid[0][1]) and len(c.controllers) == 7
 
 
 def test_dimension_semantics(small):

@@ -195,7 +195,7 @@ def test_switching_torques_drawn_as_envelope(tmp_path):
 
 def test_compare_curves_have_distinct_styles_and_markers():
     """Overlaid controllers differ in line style and marker, the first (proposed) drawn on top."""
-    st = plots._styled(list(CONTROLLER_IDS), len(CONTROLLER_IDS))
+    st = plots.styled(list(CONTROLLER_IDS), len(CONTROLLER_IDS))
     assert len({str(s["ls"]) for s in st}) == len(CONTROLLER_IDS)
     assert len({s["marker"] for s in st}) == len(CONTROLLER_IDS)
     assert st[0]["zorder"] == max(s["zorder"] for s in st)

@@ -37,6 +37,7 @@ REQUIRED = {"fastest_settling", "fixed_time", "pareto", "tracking_accuracy", "ob
             "observer_speed", "chattering"}
 BEGIN, END = "<!-- verdicts.md begins -->", "<!-- verdicts.md ends -->"
 TEXT = (ROOT / "RESULTS.md").read_text()
+PROSE = " ".join(TEXT.split())                 # line breaks of the prose as spaces
 
 
 def _same(a, b) -> bool:
@@ -250,15 +251,49 @@ def test_numbers_quoted_in_the_text(claims):
         "least total without the observer stage": f"{d.total_least:.3g} s",
         "reach bound": f"{d.reach.T_least:.3g} s",
         "slide bound": f"{d.slide.Ts_exact:.3g} s",
-        "observer stage at 0.5": f"{obs['observer_worst']['times'][x]:.3g} s",
+        "observer stage at x = 0.5 rad/s²": f"{obs['observer_worst']['times'][x]:.3g} s",
         "total with the observer stage": f"{settling_cli.with_observer(d, obs)[x]:.3g} s",
         "rescaled reach ratio": f"{obs['reach_ratio_worst']:.3g}",
     }
     for what, value in quoted.items():
-        assert f"{what} {value}" in TEXT, f"RESULTS.md should quote '{what} {value}'"
+        assert re.search(re.escape(what) + r"(?:,| is|:)? " + re.escape(value), PROSE), \
+            f"RESULTS.md should quote '{what} {value}'"
     mc = json.loads((CAMPAIGNS / "montecarlo" / "summary.json").read_text())
     late = _claim(mc["claims"], "tracking_accuracy", "montecarlo")["statistic"]
     fc = late["proposed_inputs"]["plant.Fc"]
-    assert f"Fc {fc['late_median']:.3g} N m against {fc['other_median']:.3g} N m" in TEXT
+    assert f"Fc {fc['late_median']:.3g} N m against {fc['other_median']:.3g} N m" in PROSE
     amp = late["proposed_inputs"]["dist.amp"]
-    assert f"amplitude factor {amp['late_median']:.3g} against {amp['other_median']:.3g}" in TEXT
+    assert f"amplitude factor {amp['late_median']:.3g} against {amp['other_median']:.3g}" in PROSE
+
+
+def test_gains_quoted_are_the_scenarios():
+    """Every 'name = value' of RESULTS.md's Gains section is that gain of some controller of the
+    default scenario."""
+    from ftsmc.runtime.simulate import ALL_IDS
+    scen = scenario.load()
+    values = [scenario.controller_values(scen, c) for c in ALL_IDS]
+    section = TEXT.split("## Gains")[1].split("\n## ")[0]
+    pairs = re.findall(r"\b([a-z][a-z0-9_]*) = ([0-9]+(?:\.[0-9]+)?(?:e[+-]?[0-9]+)?)", section)
+    assert len(pairs) > 30
+    for name, v in pairs:
+        assert any(name in vals and vals[name] == pytest.approx(float(v)) for vals in values), (name, v)
+
+
+def test_robot_settling_tables_quoted():
+    for robot in ("ur5", "panda"):
+        text = (COMPARE[robot] / "table.md").read_text()
+        block = text[text.index("Settling time (s, max over joints) per case"):]
+        for ln in block.splitlines():
+            if ln.startswith("|"):
+                assert ln in TEXT, (robot, ln)
+
+
+def test_scaling_stops_where_the_sampled_loop_diverges():
+    """RESULTS.md: at h = 2e-4 s the proposed loop diverges from c = 300 rad (draw 6 of the
+    scaling campaign), so the campaign stops at 200, where no run diverged."""
+    from dataclasses import replace
+    camp = spec.load("scaling")
+    rows = pd.read_parquet(CAMPAIGNS / "scaling" / "runs.parquet")
+    assert max(camp.grid[0][1]) == 200.0 and not rows.diverged.any()
+    row = execute.run_one(replace(camp, grid=(("c", (300.0,)),)), "proposed", 6)
+    assert row["diverged"] and "diverges from c = 300 rad" in PROSE

@@ -184,3 +184,32 @@ def test_observer_time_is_the_last_exceedance():
     assert section4.last_above(t, err, 0.5) == 3.0
     assert section4.last_above(t, err, 10.0) == 0.0
     assert section4.last_above(t, err, 0.05) is None           # still above at the end: censored
+
+
+def test_verdicts_command(tmp_path, capsys):
+    """`ftsmc verdicts DIR` collects the claims of DIR's compare runs into DIR/verdicts.json and
+    verdicts.md, rewrites its own files, refuses others' and names a missing input in one line."""
+    import json
+    import shutil
+    from pathlib import Path
+    from ftsmc.runtime.cli import main
+    src = Path(__file__).resolve().parents[1] / "results" / "compare"
+    (tmp_path / "compare").mkdir()
+    for f in ("metrics.json", "evidence.json"):
+        shutil.copy(src / f, tmp_path / "compare" / f)
+    assert main(["verdicts", str(tmp_path)]) == 0
+    claims = json.loads((tmp_path / "verdicts.json").read_text())["claims"]
+    assert {c["robot"] for c in claims} == {"arm2pm"} and {c["campaign"] for c in claims} == {"compare"}
+    assert "**" in (tmp_path / "verdicts.md").read_text()
+    assert main(["verdicts", str(tmp_path)]) == 0                  # its own files: rewritten
+    (tmp_path / "verdicts.md").write_text("my notes\n")
+    capsys.readouterr()
+    assert main(["verdicts", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not written by ftsmc verdicts" in err
+    assert (tmp_path / "verdicts.md").read_text() == "my notes\n"
+    (tmp_path / "compare" / "evidence.json").unlink()
+    assert main(["verdicts", str(tmp_path), "--force"]) == 2
+    assert "evidence.json: missing" in capsys.readouterr().err
+    assert main(["verdicts", str(tmp_path / "nowhere")]) == 2
+    assert "no such results folder" in capsys.readouterr().err

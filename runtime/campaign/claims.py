@@ -15,7 +15,7 @@ from scipy import stats
 
 from .. import scenario as scenario_mod
 from ..verdicts import censored, dominance, fixed_time, paired
-from ..verdicts.rules import above, claim, combine, fmt, smallest
+from ..verdicts.rules import above, claim, combine, fmt, smallest, tol_text
 from . import summary
 from .execute import worst
 from .spec import Campaign
@@ -82,11 +82,11 @@ def _fastest(camp: Campaign, rows) -> dict:
         against = {c: paired.compare(T["proposed"], T[c], H, h) for c in camp.controllers if c != "proposed"}
         v = combine([paired.OUTCOME_VERDICT[r["outcome"]] for r in against.values()])
         verdicts.append(v)
-        stat[f"{x:g}"] = {"verdict": v, "against": against,
+        stat[tol_text(x)] = {"verdict": v, "against": against,
                           "summary": {c: censored.summary(T[c], H) for c in camp.controllers}}
-        words.append(f"at {x:g} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
+        words.append(f"at {tol_text(x)} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
     return _mk(camp, "fastest_settling", "proposed", combine(verdicts), {"samples": camp.n_runs, "thresholds": stat},
-               f"proposed settles faster than every other law (paired over {camp.n_runs} samples: median "
+               f"settles faster than every other law (paired over {camp.n_runs} samples: median "
                "T_proposed/T_other, 95 % bootstrap interval)", "; ".join(words))
 
 

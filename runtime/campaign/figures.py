@@ -58,10 +58,12 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
     key = sweep_key(camp)
     H = float(camp.base["horizon"])
     n_c = len(camp.controllers)
+    drawn = {}                                            # peak-torque curves drawn so far, by label
     for i, c in enumerate(camp.controllers):
         sw = per_point(camp, rows, c)
         col, style = controller_color(c, i), controller_style(c, i)
-        z = 2 + n_c - i                                   # the first controller (proposed) on top
+        z = 2 + n_c - i                                   # the first controller (proposed) on top,
+        hollow = {"mfc": "none"} if i else {}             # the others' markers hollow: coinciding points stay visible
         for n, (rest, pts) in enumerate(sweep_lines(camp, sw)):
             label = c + "".join(f", {k.rsplit('.', 1)[-1]} = {v:g}" for k, v in rest.items())
             ls = _STYLES[n % len(_STYLES)] if rest else style["ls"]
@@ -71,16 +73,19 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
                 fit = fixed_time.top_decade_slope(x, st, H, camp.base["h"])
                 slope = "n/a" if fit["slope"] is None else ("≥ " if fit["kind"] == "lower bound" else "") + f"{fit['slope']:.2f}"
                 ax[0, 0].plot(x, st, ls=ls, marker=style["marker"], color=col, label=f"{label} (slope {slope})",
-                              ms=4, zorder=z)
+                              ms=5, zorder=z, **hollow)
                 cens = np.isnan(st)
                 if cens.any():
                     ax[0, 0].plot(x[cens], np.full(cens.sum(), H), ls="none", marker=style["marker"], mfc="none",
                                   color=col, ms=7, zorder=z)
-                ax[0, 1].plot(x, [p["peak_tau"] for p in pts], ls=ls, marker=style["marker"], color=col, label=label,
-                              ms=4, zorder=z)
+                tau = np.array([np.nan if p["peak_tau"] is None else p["peak_tau"] for p in pts], float)
+                same = [k for k, v in drawn.items() if v.shape == tau.shape and np.allclose(v, tau, rtol=0.01, equal_nan=True)]
+                drawn[label] = tau
+                ax[0, 1].plot(x, tau, ls=ls, marker=style["marker"], color=col, ms=5, zorder=z, **hollow,
+                              label=label + (f" (within 1 % of {same[0]}: under it)" if same else ""))
             elif kind == "observers":
                 xs, ys = [p["chattering_hp"] for p in pts], [p["observer_rms"] for p in pts]
-                ax[0, 0].plot(xs, ys, ls=ls, marker=style["marker"], color=col, label=label, ms=5, zorder=z)
+                ax[0, 0].plot(xs, ys, ls=ls, marker=style["marker"], color=col, label=label, ms=6, zorder=z, **hollow)
                 for p, xv, yv in ((pts[0], xs[0], ys[0]), (pts[-1], xs[-1], ys[-1])):
                     ax[0, 0].annotate(f"×{p[key]:g}", (xv, yv), xytext=(4, 3), textcoords="offset points",
                                       fontsize=7, color=col)

@@ -163,7 +163,7 @@ def markdown(camp: Campaign, s: dict) -> str:
         obs = "observers" in camp.figures
         caption = (f"Per value of {key}: observer RMS error (rad/s², median) / chattering_hp (N m, median):" if obs
                    else f"Per value of {key} (worst settling time over joints and draws, '> H' when a draw did not "
-                        "settle / max peak abs(tau)):")
+                        "settle, with the number of such draws / max peak abs(tau)):")
         others = len(camp.grid) > 1
         table = ["", caption, "",
                  "| controller | " + ("other dimensions | " if others else "")
@@ -172,8 +172,9 @@ def markdown(camp: Campaign, s: dict) -> str:
         for c, p in s["controllers"].items():
             for rest, pts in sweep_lines(camp, p["sweep"]):
                 cells = [f"{fmt(q['observer_rms'])} / {fmt(q['chattering_hp'])}" if obs else
-                         f"{fmt(above(H) if q['settling_worst'] is None else q['settling_worst'])} s / "
-                         f"{fmt(q['peak_tau'])} N m" for q in pts]
+                         f"{fmt(above(H) if q['settling_worst'] is None else q['settling_worst'])} s"
+                         + (f" ({q['censored']}/{camp.samples} censored)" if q["censored"] else "")
+                         + f" / {fmt(q['peak_tau'])} N m" for q in pts]
                 label = (", ".join(f"{k} = {v:g}" for k, v in rest.items())
                          or "no effect of " + ", ".join(k for k, _ in camp.grid[1:]))
                 table.append(f"| {c} | " + (f"{label} | " if others else "") + " | ".join(cells) + " |")

@@ -9,4 +9,4 @@ campaign summaries, notebooks/section4.md, results/verdicts.json and RESULTS.md.
 - ``section4``: the claims of the paper's Section IV on ``ftsmc compare`` runs;
 - ``collect``: results/verdicts.json and verdicts.md from the committed results (``ftsmc verdicts``).
 """
-from .rules import TIE_TOL, VERDICTS, best, claim, combine, smallest, table, ties  # noqa: F401
+from .rules import TIE_TOL, VERDICTS, above, best, claim, combine, smallest, table, ties  # noqa: F401

@@ -76,8 +76,11 @@ def _json(v: float):
 
 
 def text(r: dict) -> str:
-    """'0.9912 [0.9871, 0.9950] faster' for the evidence columns."""
+    """'0.9912 [0.9871, 0.995] faster' for the evidence columns, with the censored runs of either
+    law when there are any ('(not settled: 0 / 5 of 5)')."""
     if r["ci"] is None:
         return f"n = {r['n']}: inconclusive"
     f = lambda v: v if isinstance(v, str) else f"{v:.4g}"      # noqa: E731
-    return f"{f(r['median_ratio'])} [{f(r['ci'][0])}, {f(r['ci'][1])}] {r['outcome']}"
+    cens = (f" (not settled: {r['censored_a']} / {r['censored_b']} of {r['n']})"
+            if r["censored_a"] or r["censored_b"] else "")
+    return f"{f(r['median_ratio'])} [{f(r['ci'][0])}, {f(r['ci'][1])}] {r['outcome']}{cens}"

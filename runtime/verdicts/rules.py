@@ -75,6 +75,12 @@ def above(horizon: float) -> str:
     return f"> {horizon:g}"
 
 
+def tol_text(x: float) -> str:
+    """A threshold as '1e-3' (the settling thresholds, also the keys of statistics)."""
+    m, e = f"{x:.0e}".split("e")
+    return f"{m}e{int(e)}"
+
+
 def fmt(v, digits: int = 4) -> str:
     """A number for the tables ('n/a' for None/NaN; strings such as '> 6' as they are)."""
     if isinstance(v, str):

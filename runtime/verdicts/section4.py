@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import dominance, paired
-from .rules import above, best, claim, combine, fmt, smallest
+from .rules import above, best, claim, combine, fmt, smallest, tol_text
 
 OBSERVERS = ("proposed", "ftdo", "sto", "ndo")
 SIGN_LAWS = ("nftsmc", "ftntsmc")
@@ -105,11 +105,11 @@ def _fastest(table, ids, cases, horizon, h, settle_tol):
         against = {c: paired.compare(T["proposed"], T[c], horizon, h) for c in ids if c != "proposed"}
         v = combine([paired.OUTCOME_VERDICT[r["outcome"]] for r in against.values()])
         per_threshold.append(v)
-        stat[f"{tol:g}"] = {"verdict": v, "against": against,
+        stat[tol_text(tol)] = {"verdict": v, "against": against,
                             "worst": {c: _time(max(T[c]) if not any(map(math.isnan, T[c])) else math.nan, horizon)
                                       for c in ids}}
-        words.append(f"at {tol:g} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
-    w = stat[f"{settle_tol:g}"]["worst"]
+        words.append(f"at {tol_text(tol)} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
+    w = stat[tol_text(settle_tol)]["worst"]
     return (combine(per_threshold), {"cases": len(cases), "thresholds": stat},
             f"settles faster than every other law (paired over the {len(cases)} cases, median T_proposed/T_other "
             "and its 95 % bootstrap interval)",
@@ -140,7 +140,8 @@ def _pareto(table, ids, cases, horizon):
             "dominated_by": [{**d, "point": [d["point"][0], _time(d["point"][1], horizon)]} for d in hits]}
     return ("no" if hits else "yes", stat,
             "no other law settles faster (worst case) at no more peak torque",
-            "peak abs(tau) N m / worst settling s: " + ", ".join(f"{c} {fmt(p[0])} / {fmt(p[1])}" for c, p in pts.items())
+            "peak abs(tau) N m / worst settling s: "
+            + ", ".join(f"{c} {fmt(p[0])} / {fmt(_time(p[1], horizon))}" for c, p in pts.items())
             + "; proposed dominated by " + (", ".join(d["law"] for d in hits) or "none"))
 
 
