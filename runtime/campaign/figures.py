@@ -47,10 +47,13 @@ def _ecdf(camp: Campaign, rows, ax) -> None:
             st = worst(rows[rows.controller == c], metric)
             t, f = censored.curve(st, H)
             n_cens = censored.split(st)[1]
+            style = controller_style(c, i)
+            every = (int(t.size * i / (8 * len(camp.controllers))), max(1, t.size // 8))   # offset per law: no overlap
             ax[0, k].step(t, f, where="post", label=f"{c} ({n_cens} censored)", color=controller_color(c, i),
-                          ls=controller_style(c, i)["ls"], zorder=2 + len(camp.controllers) - i)
+                          ls=style["ls"], marker=style["marker"], markevery=every, ms=5, mfc="none" if i else None,
+                          zorder=2 + len(camp.controllers) - i)
         ax[0, k].set(xlabel=f"settling time to {tol} rad, worst joint (s)", ylabel="fraction settled (Kaplan-Meier)",
-                     title=f"{camp.name}: CDF at {tol} rad ({camp.n_runs} samples per controller, censored at {H:g} s)")
+                     title=f"{camp.name}: CDF at {tol} rad\n{camp.n_runs} samples per controller, censored at {H:g} s")
 
 
 def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
