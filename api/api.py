@@ -26,7 +26,8 @@ class Arm:
         return experiments.run(self.scenario(overrides=overrides), controller, case, plant)
 
     def compare(self, plant: str = "generated", overrides=(), progress: bool = False):
-        """Every controller on every case (``ftsmc compare``): ({cid: {case: metrics}}, {cid: {case: Trajectory}})."""
+        """Every controller on every case (``ftsmc compare``): ({cid: {case: metrics}}, {cid: {case:
+        Trajectory}}, {cid: {case: the evidence of the verdicts}})."""
         from ftsmc.runtime import experiments
         return experiments.comparison(self.scenario(overrides=overrides), progress, plant)
 

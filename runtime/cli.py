@@ -14,6 +14,7 @@ _COMMANDS = {
     "export": "export",
     "bench": "bench",
     "campaign": "campaign.cli",
+    "verdicts": "verdicts.collect",
 }
 
 
