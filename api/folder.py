@@ -235,6 +235,19 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
         L.append(f"| {cid} | {r['trials']} ({r['feasible_trials']}) | {c['settling']:.3g} | "
                  f"{c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} | {c['chatter']:.3g} | "
                  + ", ".join(f"{k} = {v:.4g}" for k, v in sorted(r["gains"].items())) + " |")
+    untuned = [c for c in tune.ALL if c not in tuned]
+    if untuned:
+        L += ["", f"Not tuned (no feasible trial within the budget, or not asked): {', '.join(untuned)}."]
+    L += ["", "Settling time per case (s, worst joint; '-': not settled) of the gains tuning started from (the "
+          "scenario's, hand-set or the paper's) and of the chosen ones, over the full horizon:", "",
+          "| controller | gains | " + " | ".join(f"case {k}" for k in range(1, len(scen.cases) + 1)) + " | peak / limit |",
+          "|---|---|" + "---:|" * (len(scen.cases) + 1)]
+    for cid, r in tuned.items():
+        for label, c in (("start", r.get("start")), ("tuned", r["check"])):
+            if c is None:
+                continue
+            cells = [f"{v:.3g}" for v in c["per_case"]] + ["-"] * (len(scen.cases) - len(c["per_case"]))
+            L.append(f"| {cid} | {label} | " + " | ".join(cells) + f" | {c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} |")
     gains, n = bounds.scenario_gains(scen)
     d = bounds.design(gains, n)
     L += ["", f"Settling-time bounds of the proposed gains (SPEC §4, `settling-time design --robot {folder}`; "

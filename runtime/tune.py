@@ -94,7 +94,7 @@ def evaluate(scen: Scenario, cid: str, gains: dict, horizon: float | None = None
         conditions = 1.0
     lim = np.asarray(s.tau_max, float)
     out = {"settling": 0.0, "chatter": 0.0, "peak_ratio": 0.0, "unsettled": 0, "conditions": conditions,
-           "cases": 0}
+           "cases": 0, "per_case": []}
     if conditions > 0:
         out.update(settling=2 * s.horizon, unsettled=len(s.cases))
         return out
@@ -115,6 +115,7 @@ def evaluate(scen: Scenario, cid: str, gains: dict, horizon: float | None = None
             out.update(settling=2 * s.horizon, unsettled=len(s.cases) - case + 1)
             return out
         out["settling"] = max(out["settling"], max(m["settling_time"]))
+        out["per_case"].append(max(m["settling_time"]))
     return out
 
 
@@ -141,6 +142,7 @@ class Outcome:
     trials: int
     feasible_trials: int
     front: list
+    start: dict          # the scenario's own gains (the first trial) checked over the full horizon
 
     def comment(self) -> str:
         r = self.check
@@ -213,11 +215,12 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
     ok = sorted((t for t in complete if feasible(t.user_attrs["result"])), key=lambda t: t.values[0])
     front = [{"settling": t.values[0], "chatter": t.values[1], "feasible": feasible(t.user_attrs["result"]),
               "params": t.params} for t in complete]
+    start = evaluate(scen, cid, {})
     for t in ok:                                   # the fastest feasible point that holds over the horizon
         gains = gains_of(scen, cid, t.params)
         check = evaluate(scen, cid, gains)
         if feasible(check):
-            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front)
+            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front, start)
     best = min(complete, key=lambda t: (t.user_attrs["result"]["unsettled"], t.values[0]))
     raise TuneError(f"tune {cid}: none of {len(complete)} trials settles every case within "
                     f"{TORQUE_MARGIN:.0%} of the torque limits (best: {best.user_attrs['result']['unsettled']} "
@@ -269,7 +272,7 @@ def front_figure(outcomes: list[Outcome], path: Path) -> None:
 def record(o: Outcome) -> dict:
     """The JSON record of one controller's tuning."""
     return {"controller": o.controller, "gains": o.gains, "trial": o.result, "check": o.check,
-            "trials": o.trials, "feasible_trials": o.feasible_trials}
+            "trials": o.trials, "feasible_trials": o.feasible_trials, "start": o.start}
 
 
 def load_record(folder: Path, cid: str) -> dict | None:
