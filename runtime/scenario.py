@@ -24,7 +24,7 @@ from .robot import Robot, load as load_robot
 from .values import ScenarioError, number, table, unknown, vector
 
 __all__ = ["Scenario", "Case", "Sines", "ScenarioError", "load", "parse", "read", "parse_value", "unknown",
-           "gain_names", "controller_ids", "MAX_STEPS"]
+           "gain_names", "controller_ids", "MAX_STEPS", "MIN_STEPS"]
 
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
             "disturbance", "reference", "gains", "controllers", "cases")
@@ -32,6 +32,7 @@ SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin",
                 "reference": ("offset", "freq", "sin", "cos")}
 CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
+MIN_STEPS = 3              # samples per run: metrics over the last half need two there
 
 
 @dataclass(frozen=True)
@@ -245,9 +246,9 @@ def _check_steps(h: float, horizon: float) -> None:
     if horizon / h > MAX_STEPS:
         raise ScenarioError(f"horizon / h = {horizon / h:.3g} samples exceeds the limit of "
                             f"{MAX_STEPS:.0e} (scenario.MAX_STEPS); shorten horizon or raise h")
-    if round(horizon / h) < 2:
-        raise ScenarioError(f"horizon = {horizon:g} s is shorter than two samples of h = {h:g} s; "
-                            "raise horizon or lower h")
+    if round(horizon / h) < MIN_STEPS:
+        raise ScenarioError(f"horizon = {horizon:g} s is shorter than {MIN_STEPS} samples of h = {h:g} s "
+                            "(metrics over the run's last half need two); raise horizon or lower h")
 
 
 def _sines(section: dict, key: str, n: int) -> Sines:

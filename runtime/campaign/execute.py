@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import files, metrics
+from .. import files, metrics, scenario as scenario_mod
 from ..simulate import SimulationError, controller_gains, simulate
 from .spec import Campaign, CampaignError
 
@@ -102,7 +102,7 @@ def _prebuild(camp: Campaign) -> None:
     """Compile each controller's loop once here, so local workers only load it from the cache."""
     scen, _ = camp.scenario_for(0)
     for c in camp.controllers:
-        simulate(scen.replace(horizon=scen.h * 2), c, 1)
+        simulate(scen.replace(horizon=scen.h * scenario_mod.MIN_STEPS), c, 1)
 
 
 def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | None = None,
