@@ -185,8 +185,9 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     """Write the bundle for ``controller`` into ``out``; returns the folder.
 
     ``out`` must be empty, missing, or a previous bundle (marker file ``.ftsmc-bundle``) unless
-    ``force``; only the bundle's own files are replaced, each atomically, after everything has
-    been rendered and checked. ``require_limits`` (the CLI): the scenario must set
+    ``force``; only the bundle's own files are replaced, after everything has been rendered and
+    checked, in one atomic exchange of the folder (runtime.files.Staged: a kill leaves the
+    previous bundle whole or the new one whole). ``require_limits`` (the CLI): the scenario must set
     ``limits.tau_max`` explicitly (``inf`` allowed), so that no bundle is written without a
     decision on actuator limits. Raises ValueError (one line, naming the option) on bad input.
     """

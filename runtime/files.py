@@ -4,14 +4,19 @@ Every command writes through :func:`write_atomic` (temp name in the same folder,
 killed or failing run leaves either the old file or the new one, never a cut one. Folders a write
 creates are removed again if the command fails (:class:`Outputs`). A folder that holds files is
 only written into when it carries the marker of the command that owns it (or with ``--force``),
-and then only the files that marker lists are replaced or removed.
+and then only the files that marker lists are replaced or removed. A command's set of outputs
+replaces its folder whole (:class:`Staged`): a kill leaves the previous set or the new one.
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import re
+import secrets
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 
@@ -109,16 +114,26 @@ def owned_files(folder: Path, marker: str, force: bool, option: str = "--out") -
 
 
 class Staged:
-    """The outputs of one command: written under a hidden staging folder beside ``folder`` and
-    moved into it (one atomic rename per file) only when the ``with`` block succeeds; files the
-    previous run listed in ``marker`` and this run no longer produces are removed, and the marker
-    is rewritten. On failure nothing in ``folder`` changes and created folders are removed."""
+    """The outputs of one command, replacing the folder ``folder`` whole.
+
+    They are written under a hidden staging folder beside the folder (symbolic links resolved,
+    so on its filesystem; a mount point or the current folder is refused before any work). When
+    the ``with`` block succeeds the staging folder receives every file of the folder this run
+    does not replace or remove (hard links: files the command did not write stay as they are),
+    then takes the folder's place in one atomic exchange (Linux ``renameat2``). A kill at any
+    point leaves the previous outputs whole or the new ones whole. Files the previous run listed
+    in ``marker`` and this run no longer produces are dropped; a file it did not list is never
+    replaced (unless ``force``). On failure nothing in the folder changes and created folders
+    are removed."""
 
     def __init__(self, folder, marker: str, force: bool = False, meta: dict | None = None,
                  option: str = "--out"):
         self.folder = out_dir(folder, option)
+        self.real = Path(os.path.realpath(self.folder))        # a symlinked --out: its target
         self.marker, self.meta, self.force, self.option = marker, dict(meta or {}), force, option
-        self.owned = owned_files(self.folder, marker, force, option)
+        if self.real.parent.is_dir():
+            _remove_orphans(self.real.parent, self.real)
+        self.owned = owned_files(self.real, marker, force, option)
         self._made = Outputs()
         self.root: Path | None = None
 
@@ -132,43 +147,47 @@ class Staged:
         p = self.path(rel)
         p.write_bytes(data.encode() if isinstance(data, str) else data)
 
+    def _refuse(self, why: str) -> OutputError:
+        return OutputError(f"{self.option} {self.folder}: {why}")
+
     def __enter__(self):
-        parent = self.folder.absolute().parent
-        prefix = f".{self.folder.absolute().name}."
+        real, cwd = self.real, Path.cwd().resolve()
+        if cwd == real or real in cwd.parents:
+            raise self._refuse("is the current folder or holds it, and outputs replace the folder whole; "
+                               f"run from elsewhere or name a subfolder")
+        if real.is_dir() and os.path.ismount(real):
+            raise self._refuse("is a mount point, and outputs replace the folder whole; name a folder inside it")
         try:
-            self._made.mkdir(parent)
-            _remove_orphans(parent, prefix)
-            self.root = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}.", suffix=".staging", dir=parent))
+            self._made.mkdir(real.parent)
+            self.root = real.parent / f".{real.name}.{os.getpid()}.{secrets.token_hex(4)}.staging"
+            os.mkdir(self.root)                        # 0o777 less the umask, like any new folder
+            if real.is_dir():
+                if self.root.stat().st_dev != real.stat().st_dev:
+                    raise OSError(errno.EXDEV, "the folder beside it is on another filesystem")
         except OSError as e:
-            self._made.__exit__(OSError, None, None)
-            raise OutputError(f"{self.option} {self.folder}: cannot write there "
-                              f"({e.strerror or type(e).__name__})") from None
+            self._cleanup(OSError)
+            raise self._refuse(f"cannot write there ({e.strerror or type(e).__name__})") from None
         return self
 
     def _commit(self) -> None:
-        produced = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if p.is_file())
-        foreign = [rel for rel in produced if rel not in self.owned and (self.folder / rel).exists()]
-        if foreign and not self.force:
-            raise OutputError(f"{self.option} {self.folder}: {foreign[0]} exists and was not written by this "
-                              "command; remove it or pass --force")
-        self._made.mkdir(self.folder)
-        # the marker first lists old and new outputs, so a kill during the renames leaves none unowned
-        write_atomic(self.folder / self.marker, json.dumps(
-            {**self.meta, "files": sorted(self.owned | set(produced))}, indent=1, sort_keys=True) + "\n")
-        for rel in produced:
-            target = self.folder / rel
-            self._made.mkdir(target.parent)
-            os.replace(self.root / rel, target)
-        for rel in sorted(self.owned - set(produced)):
-            p = self.folder / rel
-            if p.is_file():
-                p.unlink()
-                for d in p.parents:                   # folders emptied by the removal
-                    if d == self.folder or any(d.iterdir()):
-                        break
-                    d.rmdir()
+        produced = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if not p.is_dir())
+        if self.real.is_dir():
+            foreign = _carry(self.real, self.root, produced, self.owned | {self.marker}, self.force)
+            if foreign:
+                raise self._refuse(f"{foreign} exists and was not written by this command; remove it or pass --force")
         body = {**self.meta, "files": produced}
-        write_atomic(self.folder / self.marker, json.dumps(body, indent=1, sort_keys=True) + "\n")
+        write_atomic(self.root / self.marker, json.dumps(body, indent=1, sort_keys=True) + "\n")
+        if self.real.is_dir():
+            os.chmod(self.root, stat.S_IMODE(self.real.stat().st_mode))
+            _exchange(self.root, self.real)            # self.root now holds the previous folder
+        else:
+            self._made.mkdir(self.real.parent)
+            os.rename(self.root, self.real)
+
+    def _cleanup(self, exc_type) -> None:
+        if self.root is not None:
+            shutil.rmtree(self.root, ignore_errors=True)
+        self._made.__exit__(exc_type, None, None)
 
     def __exit__(self, exc_type, exc, tb):
         try:
@@ -178,20 +197,81 @@ class Staged:
             exc_type = exc_type or RuntimeError
             raise
         finally:
-            shutil.rmtree(self.root, ignore_errors=True)
-            self._made.__exit__(exc_type, None, None)
+            self._cleanup(exc_type)
         return False
 
 
-def _remove_orphans(parent: Path, prefix: str) -> None:
-    """Staging folders of runs that were killed (their process is gone): ours to remove."""
-    for d in parent.glob(f"{prefix}*.staging"):
+def _carry(folder: Path, root: Path, produced: list[str], dropped: set[str], force: bool) -> str | None:
+    """Hard-link into ``root`` every entry of ``folder`` that this run neither replaces (its
+    ``produced`` files and their folders) nor drops (the previous run's outputs); returns the
+    first entry it would replace without owning it (refused unless ``force``; then replaced)."""
+    files_ = set(produced)
+    parents = {str(d) for rel in produced for d in Path(rel).parents if str(d) != "."}
+    for top, dirs, names in os.walk(folder):
+        rel_top = Path(top).relative_to(folder)
+        links = [d for d in dirs if os.path.islink(os.path.join(top, d))]
+        for d in [d for d in dirs if d not in links and str(rel_top / d) in files_]:
+            if not force:
+                return str(rel_top / d)                 # a folder where this run writes a file
+            dirs.remove(d)
+        for name in names + links:
+            rel = str(rel_top / name)
+            if rel in dropped:
+                continue
+            if rel in files_ or rel in parents:
+                if not force:
+                    return rel
+                continue
+            target = root / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.link(folder / rel, target, follow_symlinks=False)
+            except OSError:                             # e.g. not ours to link (protected_hardlinks)
+                shutil.copy2(folder / rel, target, follow_symlinks=False)
+        dirs[:] = [d for d in dirs if d not in links]
+        if not names and not dirs and not links and str(rel_top) != ".":
+            (root / rel_top).mkdir(parents=True, exist_ok=True)       # an empty folder of the user's
+    return None
+
+
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Swap the folders ``a`` and ``b`` in one step (renameat2 RENAME_EXCHANGE). Where the system
+    or filesystem has no exchange, ``b`` is renamed aside first (a kill in between leaves ``b``
+    missing and its previous content whole beside it, restored by the next run)."""
+    import ctypes
+    fn = getattr(ctypes.CDLL(None, use_errno=True), "renameat2", None)
+    if fn is not None:
+        at_fdcwd = -100
+        if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+            return
+        err = ctypes.get_errno()
+        if err not in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
+            raise OSError(err, os.strerror(err), str(b))
+    aside = b.parent / f".{b.name}.{os.getpid()}.previous"
+    os.rename(b, aside)
+    os.rename(a, b)
+    os.rename(aside, a)
+
+
+def _remove_orphans(parent: Path, folder: Path) -> None:
+    """Staging folders of runs that were killed (their process is gone) are ours to remove; a
+    folder set aside by a killed run (see :func:`_exchange`) goes back if the folder is missing."""
+    mine = re.compile(rf"\.{re.escape(folder.name)}\.(\d+)\.(?:\w{{8}}\.staging|previous)")
+    for d in sorted(parent.iterdir(), key=lambda p: p.name.endswith(".staging")):
+        m = mine.fullmatch(d.name)
+        if not m:
+            continue
         try:
-            pid = int(d.name[len(prefix):].split(".")[0])
-            os.kill(pid, 0)
+            os.kill(int(m.group(1)), 0)
         except ProcessLookupError:
-            shutil.rmtree(d, ignore_errors=True)
-        except (ValueError, PermissionError, OSError):
+            if d.name.endswith(".previous") and not os.path.lexists(folder):
+                os.rename(d, folder)
+            else:
+                shutil.rmtree(d, ignore_errors=True)
+        except OSError:                                 # alive, or not ours to ask
             pass
 
 
