@@ -275,6 +275,103 @@ def _remove_orphans(parent: Path, folder: Path) -> None:
             pass
 
 
+class Claim:
+    """One command's exclusive hold on an output folder it fills bit by bit and keeps between
+    runs (a campaign's chunks, for a resume).
+
+    ``outputs`` are the paths the command may write (a trailing ``/``: a folder and everything in
+    it); they are checked and listed in ``marker`` before anything is written, so the folder only
+    ever holds the user's files and listed ones, and a listed path that exists without being ours
+    is refused up front (unless ``force``). The folder is locked (``flock`` on the folder,
+    released when the process ends, even by kill -9): a second command into it is refused. If the
+    command fails before :meth:`keep` and the folder held nothing of it before, what it created
+    is removed again. ``refuse(previous)``, given the marker's fields of the run before (or {}),
+    returns why this run must not go on in that folder (e.g. another campaign's), or None."""
+
+    def __init__(self, folder, marker: str, outputs: list[str], force: bool = False,
+                 meta: dict | None = None, option: str = "--out", refuse=None):
+        self.folder = out_dir(folder, option)
+        self.marker, self.outputs, self.force, self.option = marker, list(outputs), force, option
+        self.meta, self.refuse = dict(meta or {}), refuse or (lambda previous: None)
+        self._made = Outputs()
+        self._fd: int | None = None
+        self.kept = False
+
+    def _refuse(self, why: str) -> OutputError:
+        return OutputError(f"{self.option} {self.folder}{why}")
+
+    def __enter__(self):
+        import fcntl
+        owned_files(self.folder, self.marker, self.force, self.option)      # refuse before creating anything
+        try:
+            self._made.mkdir(self.folder)
+            self._fd = os.open(self.folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        except OSError as e:
+            self._made.__exit__(OSError, None, None)
+            raise self._refuse(f": cannot write there ({e.strerror or type(e).__name__})") from None
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._made.created.clear()                  # the other command's folder now
+            self._release()
+            raise self._refuse(" is in use by another command writing into it (a campaign still running?); "
+                               "wait for it to finish or choose another folder") from None
+        try:
+            if os.stat(self.folder).st_ino != os.fstat(self._fd).st_ino:
+                raise self._refuse(" was replaced while it was being claimed; run again")
+            self.owned = owned_files(self.folder, self.marker, self.force, self.option)
+            self.fresh = not (self.folder / self.marker).exists()
+            why = self.refuse({} if self.fresh else json.loads((self.folder / self.marker).read_text()))
+            if why:
+                raise self._refuse(f" {why}")
+            self._before = {rel for rel in self.outputs if os.path.lexists(self.folder / rel.rstrip("/"))}
+            for rel in self.outputs:
+                if rel in self._before and rel not in self.owned and not self.force:
+                    raise self._refuse(f": {rel.rstrip('/')} exists and was not written by this command; "
+                                       "remove it or pass --force")
+            body = {**self.meta, "files": sorted(self.owned | set(self.outputs))}
+            write_atomic(self.folder / self.marker, json.dumps(body, indent=1, sort_keys=True) + "\n")
+        except BaseException:
+            self._release()
+            self._made.__exit__(OSError, None, None)
+            raise
+        return self
+
+    def path(self, rel: str) -> Path:
+        """Where output ``rel`` goes (its folder created); it must be one of ``outputs``."""
+        if rel not in self.outputs and not any(o.endswith("/") and rel.startswith(o) for o in self.outputs):
+            raise ValueError(f"{rel} is not an output of this command")
+        return self._made.mkdir((self.folder / rel).parent) / Path(rel).name
+
+    def write(self, rel: str, data: bytes | str) -> None:
+        write_atomic(self.path(rel), data)
+
+    def keep(self) -> None:
+        """From now on a failure keeps what was written (e.g. finished chunks to resume from)."""
+        self.kept = True
+
+    def _release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)                          # releases the lock
+            self._fd = None
+
+    def __exit__(self, exc_type, exc, tb):
+        try:
+            if exc_type is not None and self.fresh and not self.kept:
+                for rel in self.outputs + [self.marker]:
+                    p = self.folder / rel.rstrip("/")
+                    if rel in self._before:
+                        continue
+                    if p.is_dir() and not p.is_symlink():
+                        shutil.rmtree(p, ignore_errors=True)
+                    elif os.path.lexists(p):
+                        p.unlink()
+                self._made.__exit__(exc_type, None, None)
+        finally:
+            self._release()
+        return False
+
+
 def json_text(obj) -> str:
     """JSON with every non-finite float written as null (never NaN/Infinity, which JSON lacks)."""
     def clean(v):

@@ -237,20 +237,21 @@ def test_cli_missing_campaign_and_foreign_folder(tmp_path, small):
     (tmp_path / "theirs").mkdir()
     (tmp_path / "theirs" / "runs.parquet").write_text("not ours")
     r = _cli(str(small), "--out", str(tmp_path / "theirs"), "--workers", "0", "--quiet")
-    assert r.returncode == 2 and "did not write" in r.stderr
+    assert r.returncode == 2 and "has no .ftsmc-campaign (not written by this command)" in r.stderr
     assert (tmp_path / "theirs" / "runs.parquet").read_text() == "not ours"
 
 
 def test_cli_writes_rows_summary_and_figure(tmp_path, small):
-    r = _cli(str(small), "--out", str(tmp_path), "--workers", "0", "--quiet")
+    out = tmp_path / "o"
+    r = _cli(str(small), "--out", str(out), "--workers", "0", "--quiet")
     assert r.returncode == 0, r.stderr
-    rows = pd.read_parquet(tmp_path / "runs.parquet")
+    rows = pd.read_parquet(out / "runs.parquet")
     assert {"run", "controller", "gains.kap1", "ratio.m1", "q0.1", "dq0.2", "diverged", "settling_time.1",
             "settling_time_1e-2.2", "chattering_hp.1", "reach_ratio.2", "time_saturated.1"} <= set(rows.columns)
-    assert (tmp_path / "summary.md").read_text().startswith("# Campaign small")
+    assert (out / "summary.md").read_text().startswith("# Campaign small")
     other = tmp_path / "other.toml"
     other.write_text(SMALL.replace("seed = 7", "seed = 8"))
-    r = _cli(str(other), "--out", str(tmp_path), "--workers", "0", "--quiet")
+    r = _cli(str(other), "--out", str(out), "--workers", "0", "--quiet")
     assert r.returncode == 2 and "different campaign" in r.stderr
     assert not math.isnan(rows["IAE.1"].iloc[0])
 

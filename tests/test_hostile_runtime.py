@@ -190,3 +190,198 @@ def test_staged_without_an_exchange_restores_a_folder_set_aside(tmp_path, monkey
         assert snapshot(out) == old and not aside.exists()
         st.write("a.txt", "new")
     assert (out / "a.txt").read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+# --- campaigns: rows 8-12 and 18 ------------------------------------------------------------------
+CAMP = """
+name = "{name}"
+controllers = ["proposed"]
+seed = {seed}
+samples = 2
+chunk = 1
+[set]
+horizon = 0.05
+[sample]
+c = {{uniform = [0.1, 1.0]}}
+"""
+
+
+def campaign_file(tmp_path, name="a", seed=1, extra="") -> Path:
+    f = tmp_path / f"{name}.toml"
+    f.write_text(CAMP.format(name=name, seed=seed) + extra)
+    return f
+
+
+def needs_campaign_extra():
+    pytest.importorskip("pandas", reason="campaigns need pandas (pip install 'ftsmc[campaign]')")
+    pytest.importorskip("pyarrow", reason="campaigns need pyarrow (pip install 'ftsmc[campaign]')")
+
+
+def test_campaign_empty_or_foreign_out_is_refused(tmp_path):
+    """Row 8: --out "" is refused (never the current folder); a non-empty folder no campaign wrote
+    is refused untouched, and with --force only the campaign's files are written."""
+    needs_campaign_extra()
+    f = campaign_file(tmp_path)
+    (tmp_path / "summary.md").write_text("my summary\n")
+    before = snapshot(tmp_path)
+    one_line(ftsmc("campaign", str(f), "--out", "", "--workers", "0", "--quiet", cwd=tmp_path),
+             "--out must name a folder")
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "summary.md").write_text("their summary\n")
+    (theirs / "notes.txt").write_text("notes\n")
+    before = snapshot(tmp_path)
+    one_line(ftsmc("campaign", str(f), "--out", str(theirs), "--workers", "0", "--quiet"),
+             "is not empty and has no .ftsmc-campaign (not written by this command)")
+    assert snapshot(tmp_path) == before
+    r = ftsmc("campaign", str(f), "--out", str(theirs), "--workers", "0", "--quiet", "--force")
+    assert r.returncode == 0, r.stderr
+    assert (theirs / "notes.txt").read_text() == "notes\n" and (theirs / "summary.md").read_text().startswith("# Campaign a")
+    listed = json.loads((theirs / ".ftsmc-campaign").read_text())["files"]
+    assert "notes.txt" not in listed and "summary.md" in listed
+
+
+def test_campaign_folder_is_claimed_by_one_campaign_at_a_time(tmp_path):
+    """Row 9: while a campaign holds --out (its lock), another one into it is refused without
+    touching it, whichever campaign it is."""
+    needs_campaign_extra()
+    from ftsmc.runtime.campaign import execute, spec
+    out = tmp_path / "o"
+    with execute.claim(spec.load(campaign_file(tmp_path, "a")), out):
+        before = snapshot(out)
+        for other in ("a", "b"):
+            one_line(ftsmc("campaign", str(campaign_file(tmp_path, other, seed=2)), "--out", str(out),
+                           "--workers", "0", "--quiet"), "is in use by another command writing into it")
+            assert snapshot(out) == before
+    assert sorted(p.name for p in out.iterdir()) == [".ftsmc-campaign"]
+
+
+def test_two_campaigns_started_at_once_one_is_refused(tmp_path):
+    """Row 9 as reported: two different campaigns into one new --out at the same moment; however
+    they interleave, exactly one runs and the folder holds its outputs only."""
+    needs_campaign_extra()
+    import pandas as pd
+    out = tmp_path / "o"
+    for attempt in range(2):
+        shutil.rmtree(out, ignore_errors=True)
+        procs = {name: subprocess.Popen([sys.executable, "-m", "ftsmc.runtime.cli", "campaign",
+                                         str(campaign_file(tmp_path, name, seed=seed)), "--out", str(out),
+                                         "--workers", "0", "--quiet"], stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.PIPE, text=True)
+                 for name, seed in (("a", 1), ("b", 2))}
+        rc = {name: p.wait(timeout=600) for name, p in procs.items()}
+        errors = {name: p.stderr.read() for name, p in procs.items()}
+        assert sorted(rc.values()) == [0, 2], (rc, errors)
+        won = next(n for n, c in rc.items() if c == 0)
+        lost = "b" if won == "a" else "a"
+        assert "in use by another command" in errors[lost] or "holds a different campaign" in errors[lost]
+        assert json.loads((out / ".ftsmc-campaign").read_text())["name"] == won
+        assert (out / "summary.md").read_text().startswith(f"# Campaign {won}")
+        rows = pd.read_parquet(out / "runs.parquet")
+        seed = 1 if won == "a" else 2
+        rng = __import__("numpy").random.default_rng(__import__("numpy").random.SeedSequence([seed, 0]))
+        assert rows["c"].iloc[0] == rng.uniform(0.1, 1.0)       # the winner's draws
+
+
+@pytest.mark.parametrize("extra, needle", [
+    ('[grid]\n"ratio.m1" = [1.0, -1.0]', "grid.ratio.m1 = -1.0: plant.m[0] must be > 0 (got -1)"),
+    ('[grid]\n"gains.b" = [1.5, 2.5]', "grid.gains.b = 2.5: b = 2.5 violates 1 < b < 2"),
+    ('"ratio.m1" = {uniform = [-1, 1.5]}', "sample.ratio.m1 = {uniform = [-1, 1.5]} at -1: plant.m[0] must be > 0"),
+    ('"gains.b" = {loguniform = [1.5, 3.0]}', "sample.gains.b = {loguniform = [1.5, 3.0]} at 3.0: b = 3 violates"),
+    ('"plant.Fc" = {choice = [0.3, -0.2]}', "sample.plant.Fc = {choice = [0.3, -0.2]} at -0.2: plant.Fc[0] must be >= 0"),
+    ('"ratio.m2" = {normal = [1.0, 1.0]}', "sample.ratio.m2 = {normal = [1.0, 1.0]} draws -"),
+    ('[grid]\n"gains.a" = [1.8, 2.0]\n"gains.b" = [1.5, 1.9]',
+     "grid point gains.a = 1.8, gains.b = 1.9, sample 0: a - b = -0.1 violates a - b > 0"),
+])
+def test_campaign_values_are_checked_before_the_first_run(tmp_path, extra, needle):
+    """Row 10: every grid value, the ends of every sampled range (the draws of a normal) and every
+    grid point are checked before anything is written; the error names the campaign key."""
+    needs_campaign_extra()
+    f = campaign_file(tmp_path, extra=extra + "\n")    # a bare line joins the file's [sample] table
+    f.write_text(f.read_text().replace("samples = 2", "samples = 40"))
+    one_line(ftsmc("campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"), needle)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("names, needle", [
+    ('["nonexistent"]', "scale.reaching: unknown scenario key 'gains.nonexistent' (known: L, a, b"),
+    ('["kap1", "kapp2"]', "scale.reaching: unknown scenario key 'gains.kapp2'; did you mean 'kap2'?"),
+    ('[]', "[scale] must map group names to non-empty lists of gain names"),
+])
+def test_campaign_scale_groups_name_real_gains(tmp_path, names, needle):
+    """Row 11: a [scale] group naming no real gain would scale nothing (identical rows)."""
+    needs_campaign_extra()
+    f = campaign_file(tmp_path, extra=f'[scale]\nreaching = {names}\n[grid]\n"scale.reaching" = [0.5, 2.0]\n')
+    one_line(ftsmc("campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"), needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_campaign_size_is_checked_before_anything(tmp_path):
+    """Row 12: a campaign whose table of rows would not fit in memory is refused at once, naming
+    --samples (or the file's samples), and nothing is created; the estimate counts the columns
+    a run really has."""
+    needs_campaign_extra()
+    from ftsmc.runtime.campaign import execute, spec
+    f = campaign_file(tmp_path)
+    one_line(ftsmc("campaign", str(f), "--samples", "1000000000000", "--out", str(tmp_path / "o"), "--quiet"),
+             "--samples: 1 grid point(s) x 1000000000000 sample(s) x 1 controller(s) = 1e+12 runs")
+    f.write_text(f.read_text().replace("samples = 2", "samples = 100000000"))
+    one_line(ftsmc("campaign", str(f), "--out", str(tmp_path / "o"), "--quiet"), "samples: 1 grid point(s)")
+    assert not (tmp_path / "o").exists()
+    camp = spec.load(campaign_file(tmp_path, "r", extra='[initial]\ndirection = "random"\n'
+                                   'velocity_direction = "random"\n[grid]\n"gains.kap1" = [8.0]\n'))
+    rows = execute.run(camp, tmp_path / "r", workers=0, progress=False)
+    assert len(rows.columns) == spec.row_columns(camp)
+    fits = spec.MAX_TABLE_BYTES // (8 * spec.row_columns(camp))          # runs that just fit
+    spec.load(camp_r := tmp_path / "r.toml", samples=fits)
+    with pytest.raises(spec.CampaignError, match="over the limit of 1 GiB"):
+        spec.load(camp_r, samples=fits + 1)
+
+
+def test_campaign_unreachable_scheduler_leaves_nothing(tmp_path):
+    """Row 18: the scheduler is reached before --out is touched; a one-line error names it."""
+    needs_campaign_extra()
+    pytest.importorskip("distributed", reason="needs dask.distributed")
+    env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="2s")
+    r = ftsmc("campaign", str(campaign_file(tmp_path)), "--scheduler", "tcp://127.0.0.1:1",
+              "--out", str(tmp_path / "o"), "--quiet", env=env)
+    one_line(r, "--scheduler tcp://127.0.0.1:1: cannot connect")
+    assert not (tmp_path / "o").exists()
+
+
+def test_campaign_failing_before_its_first_chunk_leaves_nothing(tmp_path, monkeypatch):
+    """A campaign that fails after claiming its folder but before finishing a chunk takes back what
+    it made; one that fails later keeps its chunks and its marker (resumable, as documented)."""
+    needs_campaign_extra()
+    from ftsmc.runtime import build
+    from ftsmc.runtime.campaign import execute, spec
+    camp = spec.load(campaign_file(tmp_path))
+
+    def broken(c):
+        raise build.BuildError("compiling failed")
+    monkeypatch.setattr(execute, "_prebuild", broken)
+    with pytest.raises(build.BuildError):
+        execute.run(camp, tmp_path / "new" / "o", workers=0, progress=False)
+    assert not (tmp_path / "new").exists()
+    monkeypatch.undo()
+    real, calls = execute.run_chunk, []
+
+    def second_fails(*a):
+        calls.append(a)
+        if len(calls) == 2:
+            raise RuntimeError("worker lost")
+        return real(*a)
+    monkeypatch.setattr(execute, "run_chunk", second_fails)
+    with pytest.raises(RuntimeError):
+        execute.run(camp, tmp_path / "o", workers=0, progress=False)
+    assert sorted(p.name for p in (tmp_path / "o").rglob("*")) == [
+        ".ftsmc-campaign", "chunks", "proposed-0000000-0000001.parquet"]
+
+
+@pytest.mark.parametrize("name", ["../outside", "a/b", ".hidden", ""])
+def test_campaign_name_is_a_plain_file_name(tmp_path, name):
+    """The name names the figures (<name>_<kind>.png in --out): never a path out of the folder."""
+    needs_campaign_extra()
+    f = campaign_file(tmp_path)
+    f.write_text(f.read_text().replace('name = "a"', f"name = {name!r}"))
+    one_line(ftsmc("campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"), "name must be letters")

@@ -1,8 +1,6 @@
 """``ftsmc campaign FILE.toml|NAME --out DIR``: run a campaign, write runs.parquet, a summary and figures."""
 from __future__ import annotations
 
-from pathlib import Path
-
 from .. import files
 from . import spec
 
@@ -11,7 +9,7 @@ def register(sub) -> None:
     p = sub.add_parser("campaign", help="many closed loops on Dask: runs.parquet, summary, figures (SPEC §10)")
     p.add_argument("campaign", metavar="FILE.toml|NAME",
                    help=f"a campaign file, or a built-in campaign: {', '.join(spec.BUILTIN)}")
-    p.add_argument("--out", type=Path, required=True, help="output folder (rerun into it to resume)")
+    p.add_argument("--out", required=True, help="output folder (rerun into it to resume)")
     p.add_argument("--samples", type=int, default=None, help="random draws per grid point (overrides the file)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local Dask cluster (default: one per core; 0: serial, no Dask)")
@@ -23,6 +21,8 @@ def register(sub) -> None:
                    help="run these controllers instead of the campaign's (comma-separated)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change the campaign's scenario, e.g. --set horizon=5 (repeatable)")
+    p.add_argument("--force", action="store_true",
+                   help="write into a non-empty folder that no campaign wrote (only the campaign's files are replaced)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
@@ -36,13 +36,20 @@ def run(args) -> int:
     camp = spec.load(args.campaign, args.samples, args.set, ids, robot=args.robot)
     if args.workers != 0 or args.scheduler:
         execute.require("distributed")
-    rows = execute.run(camp, args.out, args.workers, args.scheduler, progress=not args.quiet)
-    summary = summary_mod.summarize(camp, rows)
-    files.write_atomic(args.out / "summary.json", files.json_text(summary))
-    text = summary_mod.markdown(camp, summary)
-    files.write_atomic(args.out / "summary.md", text)
-    print(text, end="")
-    if not args.no_figures:
-        paths = figures.draw(camp, rows, args.out)
-        print(f"{len(paths)} figures in {args.out}")
+    execute.require("pandas"), execute.require("pyarrow")
+    client = execute.connect(args.scheduler) if args.scheduler else None      # before --out is touched
+    try:
+        with execute.claim(camp, args.out, args.force) as folder:
+            rows = execute.run_in(camp, folder, args.workers, client, progress=not args.quiet)
+            summary = summary_mod.summarize(camp, rows)
+            folder.write("summary.json", files.json_text(summary))
+            text = summary_mod.markdown(camp, summary)
+            folder.write("summary.md", text)
+            print(text, end="")
+            if not args.no_figures:
+                paths = figures.draw(camp, rows, folder.folder)
+                print(f"{len(paths)} figures in {folder.folder}")
+    finally:
+        if client is not None:
+            client.close()
     return 0

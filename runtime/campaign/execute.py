@@ -3,11 +3,13 @@
 A task is one chunk (``chunk`` consecutive samples of one controller), so each worker process loads
 the compiled loop once and scheduling stays a small fraction of the work. Finished chunks are
 written atomically to ``DIR/chunks/``; a rerun of the same campaign into the same folder keeps
-them and runs only the rest. ``DIR/runs.parquet`` is assembled from the chunks at the end.
+them and runs only the rest. ``DIR/runs.parquet`` is assembled from the chunks at the end. The
+folder is claimed first (runtime.files.Claim): its marker ``.ftsmc-campaign`` holds the
+campaign's fingerprint and lists every output before the first run; one campaign at a time.
 """
 from __future__ import annotations
 
-import json
+import hashlib
 import math
 import os
 from pathlib import Path
@@ -35,8 +37,12 @@ def require(module: str):
 def run_one(camp: Campaign, controller: str, i: int) -> dict:
     """One row: run index, sample (draw) index, controller, inputs, resolved initial state, metrics per
     joint, divergence."""
-    scen, inputs = camp.scenario_for(i)
-    scen = scen.replace(log_every=1)
+    inputs = camp.inputs(i)
+    try:
+        scen = camp.scenario_of(inputs)
+    except (scenario_mod.ScenarioError, CampaignError) as e:       # a condition joining two dimensions
+        shown = ", ".join(f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v!r}" for k, v in inputs.items())
+        raise CampaignError(f"run {i} ({shown}): {e}") from None
     n = camp.n_joints
     row = {"run": i, "sample": i % camp.samples, "controller": controller, **inputs}
     case = scen.cases[0]
@@ -71,73 +77,97 @@ def chunks(camp: Campaign) -> list[tuple[str, int, int]]:
     return [(c, a, min(a + k, n)) for a in range(0, n, k) for c in camp.controllers]
 
 
-def _chunk_path(out: Path, task) -> Path:
+MARKER = ".ftsmc-campaign"        # the campaign's fingerprint and the files it owns in --out (runtime.files)
+
+
+def _chunk(task) -> str:
     c, a, b = task
-    return out / "chunks" / f"{c}-{a:07d}-{b:07d}.parquet"
+    return f"chunks/{c}-{a:07d}-{b:07d}.parquet"
 
 
-def _write_parquet(df, path: Path) -> None:
-    files.write_atomic(path, df.to_parquet(index=False))
+def outputs(camp: Campaign) -> list[str]:
+    """Everything a campaign may write into its folder (listed in its marker before the first run)."""
+    return ["chunks/", "runs.parquet", "summary.json", "summary.md"] + [f"{camp.name}_{k}.png" for k in camp.figures]
 
 
-def prepare(camp: Campaign, out: Path) -> None:
-    """Create DIR, or check that it holds this campaign (resume) and nothing we did not write."""
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "chunks").mkdir(exist_ok=True)
-    stamp = out / "campaign.json"
-    if stamp.exists():
-        try:
-            old = json.loads(stamp.read_text()).get("fingerprint")
-        except (json.JSONDecodeError, AttributeError):
-            raise CampaignError(f"--out {out}: campaign.json is not ours; choose another folder") from None
-        if old != camp.fingerprint():
-            raise CampaignError(f"--out {out} holds a different campaign; choose another folder")
-    elif (out / "runs.parquet").exists():
-        raise CampaignError(f"--out {out} has a runs.parquet this campaign did not write; choose another folder")
-    else:
-        files.write_atomic(stamp, json.dumps({"name": camp.name, "fingerprint": camp.fingerprint()}, indent=1) + "\n")
+def claim(camp: Campaign, out, force: bool = False) -> files.Claim:
+    """The campaign's hold on ``out`` (files.Claim): new, empty, or this campaign's (resume); a
+    folder held by a running campaign, or another campaign's, is refused."""
+    fp = hashlib.sha256(camp.fingerprint().encode()).hexdigest()
+    return files.Claim(out, MARKER, outputs(camp), force, {"generator": "ftsmc campaign", "name": camp.name,
+                                                           "fingerprint": fp},
+                       refuse=lambda old: None if old.get("fingerprint", fp) == fp else
+                       f"holds a different campaign ({old.get('name')!r}); choose another folder")
+
+
+def connect(scheduler: str):
+    """A client of the existing cluster at ``scheduler`` (one line naming --scheduler if it fails)."""
+    distributed = require("distributed")
+    try:
+        return distributed.Client(scheduler)
+    except (OSError, ValueError, TypeError) as e:
+        raise CampaignError(f"--scheduler {scheduler}: cannot connect ({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
 
 
 def _prebuild(camp: Campaign) -> None:
-    """Compile each controller's loop once here, so local workers only load it from the cache."""
+    """Compile each controller's loop once here, so local workers only load it from the cache (a
+    diverging run is recorded as such by its chunk, not here)."""
     scen, _ = camp.scenario_for(0)
     for c in camp.controllers:
-        simulate(scen.replace(horizon=scen.h * scenario_mod.MIN_STEPS), c, 1)
+        try:
+            simulate(scen.replace(horizon=scen.h * scenario_mod.MIN_STEPS), c, 1)
+        except SimulationError:
+            pass
 
 
 def run(camp: Campaign, out: Path, workers: int | None = None, scheduler: str | None = None,
-        progress: bool = True):
-    """Run every unfinished chunk; return the rows (DataFrame, controllers in campaign order, runs ascending).
+        progress: bool = True, force: bool = False):
+    """Run every unfinished chunk into ``out``; return the rows (see :func:`run_in`)."""
+    client = connect(scheduler) if scheduler is not None else None     # before the folder is touched
+    try:
+        with claim(camp, out, force) as folder:
+            return run_in(camp, folder, workers, client, progress)
+    finally:
+        if client is not None:
+            client.close()
 
-    ``workers`` = 0 runs serially in this process; otherwise a LocalCluster with that many worker
-    processes (default: one per core), or the existing cluster at ``scheduler``."""
+
+def run_in(camp: Campaign, folder: files.Claim, workers: int | None = None, client=None, progress: bool = True):
+    """Run every chunk not yet in ``folder``; write and return the rows (DataFrame, controllers in
+    campaign order, runs ascending).
+
+    ``workers`` = 0 (and no ``client``) runs serially in this process; otherwise on ``client``'s
+    cluster, or a LocalCluster with that many worker processes (default: one per core)."""
     pd = require("pandas")
     require("pyarrow")
     from tqdm import tqdm
-    out = Path(out)
-    prepare(camp, out)
-    todo = [t for t in chunks(camp) if not _chunk_path(out, t).exists()]
+    out = folder.folder
+    todo = [t for t in chunks(camp) if not (out / _chunk(t)).exists()]
     total = camp.n_runs * len(camp.controllers)
     done = total - sum(b - a for _, a, b in todo)
     bar = tqdm(total=total, initial=done, desc=f"campaign {camp.name}", unit="run", disable=not progress)
+
+    def save(task, rows) -> None:
+        folder.write(_chunk(task), pd.DataFrame(rows).to_parquet(index=False))
+        folder.keep()
+        bar.update(task[2] - task[1])
     try:
         if todo:
             _prebuild(camp)
-            if workers == 0 and scheduler is None:
+            if workers == 0 and client is None:
                 for task in todo:
-                    _write_parquet(pd.DataFrame(run_chunk(camp, *task)), _chunk_path(out, task))
-                    bar.update(task[2] - task[1])
+                    save(task, run_chunk(camp, *task))
             else:
-                _run_dask(camp, todo, out, workers, scheduler, bar)
+                _run_dask(camp, todo, workers, client, save)
     except KeyboardInterrupt:
         bar.close()
         kept = len(list((out / "chunks").glob("*.parquet")))
         raise CampaignError(f"interrupted: {kept} of {len(chunks(camp))} chunks kept in {out / 'chunks'}; "
                             "rerun the same command to resume") from None
     bar.close()
-    frames = [pd.read_parquet(_chunk_path(out, t)) for t in sorted(chunks(camp), key=lambda t: camp.controllers.index(t[0]))]
+    frames = [pd.read_parquet(out / _chunk(t)) for t in sorted(chunks(camp), key=lambda t: camp.controllers.index(t[0]))]
     rows = pd.concat(frames, ignore_index=True)
-    _write_parquet(rows, out / "runs.parquet")
+    folder.write("runs.parquet", rows.to_parquet(index=False))
     return rows
 
 
@@ -157,23 +187,20 @@ def local_cluster(workers: int):
                                         dashboard_address=None, silence_logs=logging.ERROR)
 
 
-def _run_dask(camp: Campaign, todo, out: Path, workers, scheduler, bar) -> None:
-    distributed, pd = require("distributed"), require("pandas")
-    if scheduler is not None:
-        client, cluster = distributed.Client(scheduler), None
-    else:
+def _run_dask(camp: Campaign, todo, workers, client, save) -> None:
+    distributed = require("distributed")
+    cluster = None
+    if client is None:
         cluster = local_cluster(workers or os.cpu_count() or 1)
         client = distributed.Client(cluster)
     try:
         shared = client.scatter(camp, broadcast=True)
         futures = {client.submit(run_chunk, shared, *t, pure=False): t for t in todo}
         for fut in distributed.as_completed(futures):
-            task = futures[fut]
-            _write_parquet(pd.DataFrame(fut.result()), _chunk_path(out, task))
-            bar.update(task[2] - task[1])
+            save(futures[fut], fut.result())
     finally:
-        client.close()
         if cluster is not None:
+            client.close()
             cluster.close()
 
 

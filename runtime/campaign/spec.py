@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import robot as robot_mod, scenario as scenario_mod
+from .. import metrics, robot as robot_mod, scenario as scenario_mod
 from ..problem import ALL_IDS
 
 BUILTIN = ("scaling", "montecarlo", "pareto", "observers", "montecarlo_ur5")
@@ -55,6 +55,7 @@ _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samp
 _DISTS = {"uniform": 2, "loguniform": 2, "normal": 2, "choice": None}
 FIGURES = ("scaling", "ecdf", "pareto", "observers")     # runtime/campaign/figures.py
 _INITIAL = {"direction", "velocity_direction", "c", "cv", "case"}
+MAX_TABLE_BYTES = 2**30           # runs.parquet's table in memory (as simulate.MAX_LOG_BYTES for a log)
 
 
 class CampaignError(ValueError):
@@ -128,14 +129,21 @@ class Campaign:
     def scenario_for(self, i: int) -> tuple[scenario_mod.Scenario, dict]:
         """(scenario with one case, inputs) of sample i: every dimension applied, q(0) resolved."""
         inputs = self.inputs(i)
+        return self.scenario_of(inputs), inputs
+
+    def scenario_of(self, inputs: dict) -> scenario_mod.Scenario:
+        """The scenario of one run with these inputs, logged at every sample (the metrics need
+        the full rate), parsed."""
         scen = copy.deepcopy(self.base)
         for key, value in inputs.items():
-            if key in ("c", "cv") or key.startswith(("d.", "dv.")):
-                continue
-            assign(scen, key, value, self.scales, self.robot)
+            if key in ("c", "cv"):
+                _number(value, key)
+            elif not key.startswith(("d.", "dv.")):
+                assign(scen, key, value, self.scales, self.robot)
         q0, dq0 = self._initial_state(scen, inputs)
         scen["cases"] = [{"q0": q0, "dq0": dq0}]
-        return scenario_mod.parse(scen, self.robot), inputs
+        scen["log_every"] = 1
+        return scenario_mod.parse(scen, self.robot)
 
     def _initial_state(self, scen: dict, inputs: dict) -> tuple[list, list]:
         ini = self.initial
@@ -201,6 +209,8 @@ def assign(scen: dict, key: str, value, scales: dict | None, robot: robot_mod.Ro
     """Apply one dimension ``key = value`` to ``scen`` (TOML data of ``robot``'s scenario) in place
     (semantics: module docstring)."""
     head, _, rest = key.partition(".")
+    if head in ("ratio", "dist", "scale") and rest:
+        _number(value, key)                         # a factor (or rate): never a bool, list or text
     if head == "ratio" and rest and robot.is_urdf:
         if rest not in robot.bodies():
             raise CampaignError(f"{key}: {robot.name} has no body {rest} (bodies: {', '.join(robot.bodies())})")
@@ -349,10 +359,7 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     seed = _number(raw.get("seed", 0), "seed", integer=True, low=0)
     n_samples = _number(raw.get("samples", 1), "samples", integer=True, low=1)
     chunk = _number(raw.get("chunk", 16), "chunk", integer=True, low=1)
-    scales = raw.get("scale", {})
-    if not isinstance(scales, dict) or not all(isinstance(v, list) and all(isinstance(g, str) for g in v)
-                                               for v in scales.values()):
-        raise CampaignError("[scale] must map group names to lists of gain names")
+    scales = _scales(raw.get("scale", {}))
     initial = raw.get("initial", {})
     if not isinstance(initial, dict) or set(initial) - _INITIAL:
         raise CampaignError(f"[initial] may only hold {', '.join(sorted(_INITIAL))}")
@@ -388,7 +395,7 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
             raise CampaignError(f"figures: unknown kind {f!r} (known: {', '.join(FIGURES)})")
         if f != "ecdf" and not grid:
             raise CampaignError(f"figures: {f!r} plots along a [grid] dimension and this campaign has none")
-    camp = Campaign(str(raw.get("name", path.stem)), str(raw.get("description", "")), robot, base, tuple(controllers),
+    camp = Campaign(_name(raw.get("name", path.stem)), str(raw.get("description", "")), robot, base, tuple(controllers),
                     seed, n_samples, chunk, grid, sample, initial, scales, tuple(figures))
     if samples is not None:
         if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
@@ -396,9 +403,10 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
         if not camp.random:
             raise CampaignError(f"--samples: campaign {camp.name!r} samples nothing (its runs are the grid)")
         camp = replace(camp, samples=samples)
+    _check_size(camp, "--samples" if samples is not None else "samples")
     source = {"raw": raw, "samples": camp.samples, "overrides": list(overrides), "base": camp.base}
     camp = replace(camp, source=source)
-    _check_sample(camp, 0)
+    _check_inputs(camp)
     return camp
 
 
@@ -412,20 +420,80 @@ def _apply_checked(scen: dict, key: str, value, scales, where: str, robot) -> No
         raise CampaignError(f"{where}: cannot apply {value!r} ({e})") from None
 
 
-def _check_sample(camp: Campaign, i: int) -> None:
-    """Resolve sample i for every controller, so that malformed dimensions fail before any run."""
-    from ..problem import problem
+def _name(value) -> str:
+    """The campaign's name: it names its figures, so a plain file name."""
+    if not isinstance(value, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", value):
+        raise CampaignError(f"name must be letters, digits, '_', '.' or '-', starting with a letter or digit "
+                            f"(it names the figures; got {value!r})")
+    return value
+
+
+def _scales(scales) -> dict:
+    """[scale]: group -> gain names, each a gain of some controller (a typo would scale nothing)."""
+    if not isinstance(scales, dict) or not all(isinstance(v, list) and v and all(isinstance(g, str) for g in v)
+                                               for v in scales.values()):
+        raise CampaignError("[scale] must map group names to non-empty lists of gain names")
+    known = scenario_mod.gain_names()
+    for group, names in scales.items():
+        for g in names:
+            if g not in known:
+                raise CampaignError(f"scale.{group}: {scenario_mod.unknown(g, f'gains.{g}', known)}")
+    return scales
+
+
+def row_columns(camp: Campaign) -> int:
+    """Columns of a row of runs.parquet (execute.run_one): run, sample, controller, the inputs
+    (random directions: one per joint), q0 and dq0, the metrics per joint, diverged(_at)."""
+    n = camp.n_joints
+    directions = sum(camp.initial.get(k) == "random" for k in ("direction", "velocity_direction"))
+    return 3 + len(camp.grid) + len(camp.sample) + n * directions + 2 * n + len(metrics.KEYS) * n + 2
+
+
+def _check_size(camp: Campaign, option: str) -> None:
+    """The rows of every run are gathered into one table (runs.parquet): refuse a campaign whose
+    table would not fit, before anything is drawn or written."""
+    runs = camp.n_runs * len(camp.controllers)
+    size = runs * row_columns(camp) * 8
+    if size > MAX_TABLE_BYTES:
+        raise CampaignError(
+            f"{option}: {camp.grid_points} grid point(s) x {camp.samples} sample(s) x {len(camp.controllers)} "
+            f"controller(s) = {runs:.3g} runs, a table of {size / 2**30:.3g} GiB, over the limit of "
+            f"{MAX_TABLE_BYTES / 2**30:g} GiB (campaign.spec.MAX_TABLE_BYTES); fewer samples or grid points")
+
+
+def _check_inputs(camp: Campaign) -> None:
+    """Before the first run, for every controller: each grid value, each sampled range (both ends
+    of a uniform or loguniform, every choice, the draws of a normal) applied on its own to the
+    campaign's scenario, then every grid point with sample 0's draws. An error names the key and
+    the value. (A condition joining two dimensions, e.g. a - b > 0 with a swept and b drawn, can
+    still fail at a later run: that run's error names its inputs.)"""
+    first = {k: v for k, v in camp.inputs(0).items() if k.startswith(("d.", "dv."))}     # random directions
     for key, values in camp.grid:
         for v in values:
-            try:
-                assign(copy.deepcopy(camp.base), key, v, camp.scales, camp.robot) if key not in ("c", "cv") else None
-            except (TypeError, KeyError) as e:
-                raise CampaignError(f"grid.{key}: cannot apply {v!r} ({e})") from None
+            _check_run(camp, {**first, key: v}, f"grid.{key} = {v!r}")
+    for key, (kind, args) in camp.sample:
+        if kind == "normal":
+            draws = [camp.inputs(k)[key] for k in range(camp.samples)]
+            ends = {min(draws): draws.index(min(draws)), max(draws): draws.index(max(draws))}
+            for v, k in ends.items():
+                _check_run(camp, {**first, key: v}, f"sample.{key} = {{normal = {list(args)}}} draws {v:.6g} "
+                                                    f"(sample {k})")
+        else:
+            for v in args:
+                _check_run(camp, {**first, key: v}, f"sample.{key} = {{{kind} = {list(args)}}} at {v!r}")
+    for g in range(camp.grid_points):
+        inputs = camp.inputs(g * camp.samples)
+        point = ", ".join(f"{k} = {inputs[k]!r}" for k, _ in camp.grid)
+        _check_run(camp, inputs, f"grid point {point}, sample 0" if point else "sample 0")
+
+
+def _check_run(camp: Campaign, inputs: dict, where: str) -> None:
+    from ..problem import problem
     try:
-        scen, _ = camp.scenario_for(i)
+        scen = camp.scenario_of(inputs)
         for c in camp.controllers:
             problem(scen, c, 1)
-    except scenario_mod.ScenarioError as e:
-        raise CampaignError(f"sample {i}: {e}") from None
+    except (scenario_mod.ScenarioError, CampaignError) as e:
+        raise CampaignError(f"{where}: {e}") from None
     except (TypeError, KeyError) as e:
-        raise CampaignError(f"sample {i}: a dimension cannot be applied ({e})") from None
+        raise CampaignError(f"{where}: cannot apply it ({type(e).__name__}: {e})") from None
