@@ -385,3 +385,68 @@ def test_campaign_name_is_a_plain_file_name(tmp_path, name):
     f = campaign_file(tmp_path)
     f.write_text(f.read_text().replace('name = "a"', f"name = {name!r}"))
     one_line(ftsmc("campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"), "name must be letters")
+
+
+# --- bench: rows 15 and 19 --------------------------------------------------------------------------
+@pytest.fixture
+def bench_cli(monkeypatch):
+    """ftsmc bench in-process with nothing measured: any measurement fails the test."""
+    from ftsmc.runtime.bench import cli as bench_cli
+
+    def measured(*a, **k):
+        raise AssertionError("measured (and compiled) before the check")
+    monkeypatch.setattr(bench_cli, "bench_derive", measured)
+    monkeypatch.setattr(bench_cli, "bench_forward", measured)
+    return bench_cli
+
+
+def test_bench_checks_every_generated_file_before_compiling(tmp_path, monkeypatch, capsys, bench_cli):
+    """Row 15: an edited generated source is named in one line before the first compile."""
+    from ftsmc.runtime import build, cli
+    copy = tmp_path / "generated"
+    shutil.copytree(build.generated_dir(), copy)
+    monkeypatch.setattr(build, "generated_dir", lambda: copy)
+    build.manifest.cache_clear()
+    monkeypatch.setattr(build, "build_shared", lambda *a, **k: pytest.fail("compiled before the check"))
+    try:
+        assert bench_cli.check_generated() == 5 * len(build.manifest()["functions"])
+        for rel in ("arm2pm/arm2pm_proposed_step.c", "ur5/ur5_dynamics_forward_f32.h", "arm2pm/arm2pm_ndo_init.casadi"):
+            victim = copy / rel
+            good = victim.read_bytes()
+            victim.write_bytes(good + b"/* an appended comment */\n")
+            assert cli.main(["bench", "--quick", "--no-md", "--no-firmware"]) == 2
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and f"{rel} does not match its sha256 in manifest.json" in err, err
+            victim.write_bytes(good)
+    finally:
+        build.manifest.cache_clear()
+
+
+def test_bench_md_follows_the_file_rules(tmp_path, monkeypatch, capsys, bench_cli):
+    """Row 19: a BENCHMARKS.md that bench did not write is refused before anything is measured
+    (--force overwrites it); a bad --md path is refused up front too."""
+    from ftsmc.runtime import cli
+    mine = tmp_path / "BENCHMARKS.md"
+    mine.write_text("# My benchmarks\n\nhand-written\n")
+    monkeypatch.chdir(tmp_path)
+    for argv, needle in ((["--md", "BENCHMARKS.md"], "exists and was not written by ftsmc bench"),
+                         ([], "exists and was not written by ftsmc bench"),
+                         (["--md", ""], "--md must name a file"),
+                         (["--md", str(tmp_path)], "is a folder"),
+                         (["--md", str(tmp_path / "no" / "B.md")], "does not exist")):
+        assert cli.main(["bench", "--quick", "--no-firmware", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err, err
+    assert mine.read_text() == "# My benchmarks\n\nhand-written\n"
+    text = {}
+    monkeypatch.setattr(bench_cli, "run_all", lambda *a: ({"goals": {}}, None))
+    monkeypatch.setattr(bench_cli, "markdown", lambda res, fw, old: text.setdefault("md", bench_cli.OWN_HEADER + " ...\n"))
+    assert cli.main(["bench", "--quick", "--no-firmware", "--force"]) == 0
+    assert mine.read_text() == text["md"]
+    assert cli.main(["bench", "--quick", "--no-firmware"]) == 0        # now ours: rewritten without --force
+
+
+def test_bench_markdown_starts_with_the_header_its_check_looks_for():
+    """The committed BENCHMARKS.md, written by ftsmc bench, is one bench recognises as its own."""
+    from ftsmc.runtime.bench import cli as bench_cli
+    assert (Path(__file__).parents[1] / "BENCHMARKS.md").read_text().startswith(bench_cli.OWN_HEADER)

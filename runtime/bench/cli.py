@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .. import files
 from .. import scenario as scenario_mod
-from ..build import compiler, generated_dir
+from ..build import compiler, generated_dir, manifest, verified
 from .campaign import bench_campaign
 from .derive_all import bench_derive
 from .forward import bench_forward
@@ -39,12 +39,35 @@ def bench_firmware(modes: Modes, enabled: bool) -> tuple[dict, str | None]:
     return fig, section
 
 
+def check_generated() -> int:
+    """Every file of generated/ that the manifest hashes, checked against its sha256 before the
+    first compile (a stale or edited file is named in one line, not timed); returns how many."""
+    def walk(node):
+        if isinstance(node, dict):
+            sha = node.get("sha256")
+            if isinstance(sha, str) and isinstance(node.get("path"), str):
+                yield node["path"], sha
+            elif isinstance(sha, dict):
+                yield from ((node[k], v) for k, v in sha.items() if isinstance(node.get(k), str))
+            for v in node.values():
+                yield from walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                yield from walk(v)
+    checked = 0
+    for rel, sha in walk(manifest()):
+        verified(rel, sha)
+        checked += 1
+    return checked
+
+
 def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True, scenario=None,
             overrides=()) -> tuple[dict, str | None]:
     """Every figure (the ``--json`` document) and the firmware Markdown section, if measured.
     ``scenario``/``overrides`` change the scenario of the controller-step and closed-loop groups."""
     modes = Modes(quick)
     compiler()
+    check_generated()
     scen = scenario_mod.load(scenario, overrides)
     res = {"quick": quick, "machine": machine()}
     with tempfile.TemporaryDirectory(prefix="ftsmc-bench-") as tmp:
@@ -73,6 +96,8 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print every figure as JSON on stdout")
     p.add_argument("--md", type=Path, default=Path("BENCHMARKS.md"), help="Markdown file to (re)write")
     p.add_argument("--no-md", action="store_true", help="do not write the Markdown file")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite a --md file that ftsmc bench did not write (one without its header)")
     p.add_argument("--pinocchio", choices=("auto", "cxx", "python", "off"), default="auto",
                    help="Pinocchio contender: C++ harness (auto falls back to the Python binding), Python, off")
     p.add_argument("--no-firmware", action="store_true", help="skip the firmware figures")
@@ -83,7 +108,33 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
+OWN_HEADER = "# Benchmarks\n\nWritten by `ftsmc bench`"      # how report.markdown begins
+
+
+def check_md(path: Path, force: bool) -> None:
+    """--md before anything is measured: a file path in an existing folder, and a file that exists
+    only if ftsmc bench wrote it (it starts with OWN_HEADER) unless ``force`` (the README's file rules)."""
+    if str(path).strip() in ("", "."):
+        raise files.OutputError("--md must name a file (got an empty path)")
+    if path.is_dir():
+        raise files.OutputError(f"--md {path} is a folder; name a file in it, e.g. {path / 'BENCHMARKS.md'}")
+    if not path.absolute().parent.is_dir():
+        raise files.OutputError(f"--md {path}: the folder {path.absolute().parent} does not exist")
+    files.check_writable(path.absolute().parent, "--md")
+    if path.exists() and not force:
+        try:
+            ours = path.read_text().startswith(OWN_HEADER)
+        except (OSError, UnicodeDecodeError):
+            ours = False
+        if not ours:
+            raise files.OutputError(f"--md {path} exists and was not written by ftsmc bench (it does not start with "
+                                    "its '# Benchmarks ... Written by `ftsmc bench`' header); choose another "
+                                    "file, --no-md, or --force to overwrite it")
+
+
 def run(args) -> int:
+    if not args.no_md:
+        check_md(args.md, args.force)
     res, fw_section = run_all(args.quick, args.pinocchio, not args.no_firmware, args.scenario, args.set)
     if not args.no_md:
         text = markdown(res, fw_section, old_firmware_section(args.md))
