@@ -236,3 +236,95 @@ def test_float_firmware_calls_only_float_math(baked, bundles, arm_build):
     for o in objs:
         assert fb.double_math_symbols(o) == [], o.name
     assert {"powf", "sinf", "cosf"} <= set(fb.symbols(elf))
+
+
+# --- ftsmc_step on storage ftsmc_init never initialised (issue 18) ------------------------------------
+UNINIT_C = r"""/* ftsmc_step on a ftsmc_t whatever its bytes: only a successful ftsmc_init makes it step. */
+#include <string.h>
+
+#include "board.h"
+#include "ftsmc.h"
+
+static ftsmc_t c, other;
+static const ftsmc_real params[FTSMC_NPARAMS] = FTSMC_DEFAULT_PARAMS;
+static ftsmc_real z[FTSMC_NQ];
+
+/* "U <label> <rc> <tau all zero>" for one step of `ctrl` at q = dq = reference = 0 */
+static void step(const char *label, ftsmc_t *ctrl)
+{
+    ftsmc_real tau[FTSMC_NQ];
+    char out[6] = {' ', '0', ' ', '0', '\n', '\0'};
+    int i, zero = 1, rc;
+    for (i = 0; i < FTSMC_NQ; ++i) {
+        tau[i] = 123;
+    }
+    rc = ftsmc_step(ctrl, z, z, z, z, z, tau);
+    for (i = 0; i < FTSMC_NQ; ++i) {
+        zero = zero && tau[i] == 0;
+    }
+    out[1] = (char)('0' + (rc >= 0 && rc <= 9 ? rc : 0));
+    out[3] = (char)('0' + zero);
+    board_puts("U ");
+    board_puts(label);
+    board_puts(out);
+}
+
+int main(void)
+{
+    static const unsigned char fills[] = {0x00, 0x01, 0x11, 0x5a, 0xa5, 0x7f, 0x80, 0xfe, 0xff};
+    unsigned long x = 12345;
+    unsigned i, k;
+    ftsmc_real nan_q[FTSMC_NQ];
+    step("static", &c);                            /* never initialised, zeroed by C */
+    for (i = 0; i < sizeof fills; ++i) {          /* stale memory of one repeated byte */
+        memset(&c, fills[i], sizeof c);
+        step("fill", &c);
+    }
+    for (k = 0; k < 200; ++k) {                   /* random bytes (LCG) */
+        unsigned char *b = (unsigned char *)&c;
+        for (i = 0; i < sizeof c; ++i) {
+            x = (x * 1103515245UL + 12345UL) & 0x7fffffffUL;
+            b[i] = (unsigned char)(x >> 16);
+        }
+        step("random", &c);
+    }
+    if (ftsmc_init(&c, params, z, z) != FTSMC_INIT_OK) {
+        board_puts("init failed\n");
+        return 1;
+    }
+    step("initialised", &c);
+    memcpy(&other, &c, sizeof c);                  /* a copy of an initialised controller is one */
+    step("copy", &other);
+    for (i = 0; i < FTSMC_NQ; ++i) {
+        nan_q[i] = (ftsmc_real)NAN;
+    }
+    (void)ftsmc_init(&c, params, nan_q, z);        /* a failing init on initialised storage */
+    step("reinit_failed", &c);
+    board_puts("END\n");
+    return 0;
+}
+"""
+
+
+def _uninit_lines(text: str) -> list[tuple[str, int, int]]:
+    assert "END" in text.split(), text[-2000:]
+    return [(p[1], int(p[2]), int(p[3])) for p in (ln.split() for ln in text.splitlines()) if p and p[0] == "U"]
+
+
+@pytest.mark.parametrize("target, precision, baked", [("host", "double", False), ("host", "float", True),
+                                                      ("arm", "float", True), ("arm", "float", False)])
+def test_step_refuses_storage_init_never_initialised(target, precision, baked, bundles):
+    """Static (zero), byte-filled and random storage: FTSMC_ERR_INIT with tau zero, always -- a
+    non-zero 'ready' byte used to pass -- also after a failed re-init; an initialised controller
+    and a copy of it step."""
+    _need(arm=target == "arm")
+    b = bundles(precision, baked)
+    main = b / "uninit.c"
+    main.write_text(UNINIT_C)
+    fb.make(b, target, main, f"build/u-{target}")
+    out = fb.run_host(b, f"build/u-{target}") if target == "host" else fb.run_qemu(fb.arm_elf(b, f"build/u-{target}"))
+    lines = _uninit_lines(out)
+    refused = [(lab, rc, zero) for lab, rc, zero in lines if lab in ("static", "fill", "random", "reinit_failed")]
+    assert len(refused) == 1 + 9 + 200 + 1
+    assert all(rc == 4 and zero for _, rc, zero in refused), [r for r in refused if r[1:] != (4, 1)][:5]
+    assert [(lab, rc) for lab, rc, _ in lines if lab in ("initialised", "copy")] == [("initialised", 0), ("copy", 0)]
