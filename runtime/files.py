@@ -172,9 +172,9 @@ class Staged:
     def _commit(self) -> None:
         produced = sorted(str(p.relative_to(self.root)) for p in self.root.rglob("*") if not p.is_dir())
         if self.real.is_dir():
-            foreign = _carry(self.real, self.root, produced, self.owned | {self.marker}, self.force)
-            if foreign:
-                raise self._refuse(f"{foreign} exists and was not written by this command; remove it or pass --force")
+            why = _carry(self.real, self.root, produced, self.owned | {self.marker}, self.force)
+            if why:
+                raise self._refuse(why)
         body = {**self.meta, "files": produced}
         write_atomic(self.root / self.marker, json.dumps(body, indent=1, sort_keys=True) + "\n")
         if self.real.is_dir():
@@ -203,34 +203,46 @@ class Staged:
 
 def _carry(folder: Path, root: Path, produced: list[str], dropped: set[str], force: bool) -> str | None:
     """Hard-link into ``root`` every entry of ``folder`` that this run neither replaces (its
-    ``produced`` files and their folders) nor drops (the previous run's outputs); returns the
-    first entry it would replace without owning it (refused unless ``force``; then replaced)."""
+    ``produced`` files and their folders) nor drops (the previous run's outputs), folders with
+    their modes and times; returns why the folder cannot be replaced (an entry it would replace
+    without owning it, unless ``force``; a mount point inside it), else None. An unreadable
+    folder inside it raises (it could not be carried)."""
     files_ = set(produced)
     parents = {str(d) for rel in produced for d in Path(rel).parents if str(d) != "."}
-    for top, dirs, names in os.walk(folder):
+    dev, touched = folder.stat().st_dev, set()
+
+    def fail(e):
+        raise e
+    for top, dirs, names in os.walk(folder, onerror=fail):
         rel_top = Path(top).relative_to(folder)
+        if os.stat(top).st_dev != dev:
+            return f"{rel_top} is a mount point inside it, and outputs replace the folder whole"
         links = [d for d in dirs if os.path.islink(os.path.join(top, d))]
         for d in [d for d in dirs if d not in links and str(rel_top / d) in files_]:
             if not force:
-                return str(rel_top / d)                 # a folder where this run writes a file
-            dirs.remove(d)
+                return f"{rel_top / d} exists and was not written by this command; remove it or pass --force"
+            dirs.remove(d)                              # a folder where this run writes a file
         for name in names + links:
             rel = str(rel_top / name)
             if rel in dropped:
                 continue
             if rel in files_ or rel in parents:
                 if not force:
-                    return rel
+                    return f"{rel} exists and was not written by this command; remove it or pass --force"
                 continue
             target = root / rel
             target.parent.mkdir(parents=True, exist_ok=True)
+            touched.update(str(d) for d in Path(rel).parents)
             try:
                 os.link(folder / rel, target, follow_symlinks=False)
             except OSError:                             # e.g. not ours to link (protected_hardlinks)
                 shutil.copy2(folder / rel, target, follow_symlinks=False)
         dirs[:] = [d for d in dirs if d not in links]
-        if not names and not dirs and not links and str(rel_top) != ".":
+        if not names and not dirs and not links:
             (root / rel_top).mkdir(parents=True, exist_ok=True)       # an empty folder of the user's
+            touched.update([str(rel_top), *(str(d) for d in rel_top.parents)])
+    for rel in sorted(touched - {"."}, key=lambda r: -len(Path(r).parts)):
+        shutil.copystat(folder / rel, root / rel)      # the user's folders keep their modes
     return None
 
 

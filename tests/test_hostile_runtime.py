@@ -450,3 +450,37 @@ def test_bench_markdown_starts_with_the_header_its_check_looks_for():
     """The committed BENCHMARKS.md, written by ftsmc bench, is one bench recognises as its own."""
     from ftsmc.runtime.bench import cli as bench_cli
     assert (Path(__file__).parents[1] / "BENCHMARKS.md").read_text().startswith(bench_cli.OWN_HEADER)
+
+
+def test_staged_carries_the_users_folders_as_they_were(tmp_path, monkeypatch):
+    """The files of --out a run does not write stay the same files (same inode) and their folders
+    keep their modes; a mount point inside --out is refused, nothing changed."""
+    out = tmp_path / "o"
+    with files.Staged(out, ".m") as st:
+        st.write("a.txt", "1")
+        st.write("case1/b.txt", "1")
+    secret = out / "keys"
+    secret.mkdir(mode=0o700)
+    os.chmod(secret, 0o700)
+    (secret / "id").write_text("key")
+    (out / "empty").mkdir()
+    ino = (secret / "id").stat().st_ino
+    with files.Staged(out, ".m") as st:
+        st.write("a.txt", "2")                            # case1/ no longer produced: dropped
+    assert snapshot(out) == {"a.txt": b"2", ".m": (out / ".m").read_bytes(), "keys": None, "keys/id": b"key",
+                             "empty": None}
+    assert (secret / "id").stat().st_ino == ino and (secret.stat().st_mode & 0o777) == 0o700
+    before = snapshot(out)
+    real_stat = os.stat
+
+    def mounted(p, *a, **k):
+        st = real_stat(p, *a, **k)
+        if str(p) == str(secret):
+            return os.stat_result((st.st_mode, st.st_ino, st.st_dev + 1, *tuple(st)[3:]))
+        return st
+    monkeypatch.setattr(os, "stat", mounted)
+    with pytest.raises(files.OutputError, match="keys is a mount point inside it"):
+        with files.Staged(out, ".m") as st:
+            st.write("a.txt", "3")
+    monkeypatch.undo()
+    assert snapshot(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
