@@ -290,6 +290,8 @@ def test_two_campaigns_started_at_once_one_is_refused(tmp_path):
     ('"gains.b" = {loguniform = [1.5, 3.0]}', "sample.gains.b = {loguniform = [1.5, 3.0]} at 3.0: b = 3 violates"),
     ('"plant.Fc" = {choice = [0.3, -0.2]}', "sample.plant.Fc = {choice = [0.3, -0.2]} at -0.2: plant.Fc[0] must be >= 0"),
     ('"ratio.m2" = {normal = [1.0, 1.0]}', "sample.ratio.m2 = {normal = [1.0, 1.0]} draws -"),
+    ('[grid]\n"dist.amp" = [true]', "grid.dist.amp = True: dist.amp must be a finite number (got True)"),
+    ('[grid]\nhorizon = [5000.0]', "grid.horizon = 5000.0: the log would take 3.17 GiB"),
     ('[grid]\n"gains.a" = [1.8, 2.0]\n"gains.b" = [1.5, 1.9]',
      "grid point gains.a = 1.8, gains.b = 1.9, sample 0: a - b = -0.1 violates a - b > 0"),
 ])
@@ -484,3 +486,14 @@ def test_staged_carries_the_users_folders_as_they_were(tmp_path, monkeypatch):
             st.write("a.txt", "3")
     monkeypatch.undo()
     assert snapshot(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["o"]
+
+
+def test_campaign_whose_first_run_diverges_records_it(tmp_path):
+    """The loop is compiled on sample 0 before the runs; if that run diverges the campaign goes on
+    and records it (diverged = True), as for any other run."""
+    needs_campaign_extra()
+    from ftsmc.runtime.campaign import execute, spec
+    f = campaign_file(tmp_path)
+    f.write_text(f.read_text().replace("c = {uniform = [0.1, 1.0]}", "c = {choice = [1e300]}"))
+    rows = execute.run(spec.load(f), tmp_path / "o", workers=0, progress=False)
+    assert rows["diverged"].all() and len(rows) == 2
