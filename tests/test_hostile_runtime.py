@@ -34,6 +34,7 @@ def one_line(r, needle):
     ("nominal.m=[1.0]", "nominal.m must be a list of 2 numbers (got [1.0])"),
     ("nominal.m=[1.0, 1.0, 1.0]", "nominal.m must be a list of 2 numbers"),
     ("nominal.l=[1.0]", "nominal.l must be a list of 2 numbers"),
+    ("plant.m=[1.0, 1.0, 1.0]", "plant.m must be a list of 2 numbers"),
 ])
 def test_scenario_names_horizon_h_and_nominal_m(setting, needle):
     with pytest.raises(scenario.ScenarioError, match=re.escape(needle)):

@@ -42,13 +42,15 @@ def bench_firmware(modes: Modes, enabled: bool) -> tuple[dict, str | None]:
 def check_generated() -> int:
     """Every file of generated/ that the manifest hashes, checked against its sha256 before the
     first compile (a stale or edited file is named in one line, not timed); returns how many."""
-    def walk(node):
+    def walk(node):                 # {"path", "sha256"}, {"c", "h", "sha256": {"c", "h"}}, {"urdf", "urdf_sha256"}
         if isinstance(node, dict):
             sha = node.get("sha256")
             if isinstance(sha, str) and isinstance(node.get("path"), str):
                 yield node["path"], sha
             elif isinstance(sha, dict):
                 yield from ((node[k], v) for k, v in sha.items() if isinstance(node.get(k), str))
+            yield from ((node[k[:-7]], v) for k, v in node.items()
+                        if k.endswith("_sha256") and isinstance(v, str) and isinstance(node.get(k[:-7]), str))
             for v in node.values():
                 yield from walk(v)
         elif isinstance(node, list):
