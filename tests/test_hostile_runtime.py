@@ -412,11 +412,14 @@ def test_bench_checks_every_generated_file_before_compiling(tmp_path, monkeypatc
     build.manifest.cache_clear()
     monkeypatch.setattr(build, "build_shared", lambda *a, **k: pytest.fail("compiled before the check"))
     try:
-        assert bench_cli.check_generated() == 5 * len(build.manifest()["functions"])
-        for rel in ("arm2pm/arm2pm_proposed_step.c", "ur5/ur5_dynamics_forward_f32.h", "arm2pm/arm2pm_ndo_init.casadi"):
+        man = build.manifest()
+        urdfs = [m["urdf"] for m in man["models"].values() if "urdf_sha256" in m]
+        assert bench_cli.check_generated() == 5 * len(man["functions"]) + len(urdfs) and "ur5/ur5.urdf" in urdfs
+        for rel in ("arm2pm/arm2pm_proposed_step.c", "ur5/ur5_dynamics_forward_f32.h", "arm2pm/arm2pm_ndo_init.casadi",
+                    "ur5/ur5.urdf"):
             victim = copy / rel
             good = victim.read_bytes()
-            victim.write_bytes(good + b"/* an appended comment */\n")
+            victim.write_bytes(good + (b"<!-- edited -->\n" if rel.endswith(".urdf") else b"/* an appended comment */\n"))
             assert cli.main(["bench", "--quick", "--no-md", "--no-firmware"]) == 2
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and f"{rel} does not match its sha256 in manifest.json" in err, err
