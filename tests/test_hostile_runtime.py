@@ -126,6 +126,7 @@ def every_kill_leaves_old_or_new(tmp_path, prepare, work, user: dict):
             break
         assert rc == 9, f"the child failed at change {k} (exit {rc})"
     assert k > 5, k                                        # it was killed at several points
+    print(f"killed at each of its {k - 1} filesystem changes: old or new whole every time")
 
 
 def test_every_kill_of_a_staged_commit_leaves_old_or_new_whole(tmp_path):
