@@ -418,7 +418,7 @@ def test_bench_checks_every_generated_file_before_compiling(tmp_path, monkeypatc
     copy = tmp_path / "generated"
     shutil.copytree(build.generated_dir(), copy)
     monkeypatch.setattr(build, "generated_dir", lambda: copy)
-    build.manifest.cache_clear()
+    build.package.cache_clear()
     monkeypatch.setattr(build, "build_shared", lambda *a, **k: pytest.fail("compiled before the check"))
     try:
         man = build.manifest()
@@ -434,7 +434,7 @@ def test_bench_checks_every_generated_file_before_compiling(tmp_path, monkeypatc
             assert err.count("\n") == 1 and f"{rel} does not match its sha256 in manifest.json" in err, err
             victim.write_bytes(good)
     finally:
-        build.manifest.cache_clear()
+        build.package.cache_clear()
 
 
 def test_bench_md_follows_the_file_rules(tmp_path, monkeypatch, capsys, bench_cli):
