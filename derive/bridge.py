@@ -107,7 +107,8 @@ def _matrix(tr: _Translator, m: sp.Matrix) -> ca.SX:
 
 def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     """``A^-1 b`` for a symmetric positive definite A by a dense LDL^T factorisation: no square
-    roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6."""
+    roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6. Every
+    column of ``b`` is solved with the one factorisation."""
     n = A.shape[0]
     L = [[None] * n for _ in range(n)]
     D = [None] * n
@@ -115,6 +116,12 @@ def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
         D[j] = A[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
         for i in range(j + 1, n):
             L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))) / D[j]
+    return ca.horzcat(*[_substitute(L, D, b[:, c]) for c in range(b.shape[1])])
+
+
+def _substitute(L, D, b: ca.SX) -> ca.SX:
+    """``(L D L^T)^-1 b`` for one column: forward, diagonal and back substitution."""
+    n = len(D)
     y = [None] * n
     for i in range(n):
         y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
@@ -122,6 +129,15 @@ def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     for i in reversed(range(n)):
         x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
     return ca.vertcat(*x)
+
+
+def _after_solves(spec: FunctionSpec) -> set:
+    """The intermediates that use a solve's symbols (directly or through others): evaluated after the solves."""
+    later = {s for syms, _ in spec.solves for s in syms}
+    for s, e in spec.defs:
+        if e.free_symbols & later:
+            later.add(s)
+    return later - {s for syms, _ in spec.solves for s in syms}
 
 
 def to_casadi(spec: FunctionSpec) -> ca.Function:
@@ -133,9 +149,13 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
         sx_inputs.append(v)
         for k, s in enumerate(port.symbols):
             table[s] = v[k]
+    for s, value in spec.constants:              # folded by CasADi as the program is translated
+        table[s] = ca.SX(float(value))
     tr = _Translator(table)
+    later = _after_solves(spec)
     for s, e in spec.defs:
-        tr.memo[s] = tr(e)
+        if s not in later:
+            tr.memo[s] = tr(e)
 
     def solve(out: Solve) -> ca.SX:
         A, b = _matrix(tr, out.A), _matrix(tr, out.b)
@@ -145,6 +165,9 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
         v = solve(out)
         for k, s in enumerate(syms):
             tr.memo[s] = v[k]
+    for s, e in spec.defs:
+        if s in later:
+            tr.memo[s] = tr(e)
     outs = [solve(out) if isinstance(out, Solve) else ca.densify(_matrix(tr, out)) for _, out in spec.outputs]
     return ca.Function(spec.name, sx_inputs, outs,
                        [p.name for p in spec.inputs], [name for name, _ in spec.outputs], {"cse": True})

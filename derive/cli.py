@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from . import codegen
+from .baked import baked_specs, parameter_values
 from .conditions import GainError, check_all, positive
 from .controllers import CONTROLLER_IDS, controller
 from .functions import controller_specs, dynamics_specs
@@ -14,6 +15,7 @@ from .robots import MAX_LINKS, SHIPPED, ModelError, RobotModel, from_urdf, plana
 
 DEFAULT_ARMS = ("2:pm:ctrl", "3:dm")
 DEFAULT_ROBOTS = tuple(SHIPPED)         # with every controller
+DEFAULT_BAKED = DEFAULT_ROBOTS          # with baked dynamics (URDF parameters folded in)
 
 
 class UsageError(ValueError):
@@ -64,12 +66,15 @@ def validate_scenario(scen: dict, arms: list[tuple[RobotModel, bool]]) -> None:
         check_all(positive(*arm.params), scenario.plant_values(scen))
 
 
-def render_all(arms: list[tuple[RobotModel, bool]], progress=True) -> dict[str, bytes]:
-    """Every generated file (relative path -> bytes), manifest included."""
+def render_all(arms: list[tuple[RobotModel, bool]], progress=True, baked=()) -> dict[str, bytes]:
+    """Every generated file (relative path -> bytes), manifest included; the models named in
+    ``baked`` also get their dynamics with the default parameters baked in."""
     jobs = []
     for arm, with_ctrl in arms:
-        for spec in dynamics_specs(arm):
-            jobs.append((arm, spec, {"model": arm.name, "block": "dynamics", "kind": spec.name.rsplit("_", 1)[1]}))
+        specs = dynamics_specs(arm)
+        for spec in specs + (baked_specs(arm, unbaked=specs) if arm.name in baked else []):
+            block = "baked" if spec.name.startswith(f"{arm.name}_baked_") else "dynamics"
+            jobs.append((arm, spec, {"model": arm.name, "block": block, "kind": spec.name.rsplit("_", 1)[1]}))
         if with_ctrl:
             for spec in controller_specs(arm):
                 cid = spec.name[len(arm.name) + 1:].rsplit("_", 1)[0]
@@ -82,6 +87,8 @@ def render_all(arms: list[tuple[RobotModel, bool]], progress=True) -> dict[str, 
                 "versions": codegen.versions(), "models": {}, "functions": {}}
     for arm, with_ctrl in arms:
         manifest["models"][arm.name] = model_json(arm, with_ctrl)
+        if arm.name in baked:
+            manifest["models"][arm.name]["baked"] = parameter_values(arm)
         files.update(arm.files)
     t0 = time.perf_counter()
     for i, (arm, spec, meta) in enumerate(jobs, 1):
@@ -111,7 +118,7 @@ class _UrdfAction(argparse.Action):
     def __call__(self, parser, ns, value, option=None):
         robots = getattr(ns, "urdf", None) or []
         if self.dest == "urdf":
-            robots.append({"path": Path(value), "name": None, "tip": None, "lock": {}, "ctrl": False})
+            robots.append({"path": Path(value), "name": None, "tip": None, "lock": {}, "ctrl": False, "bake": False})
         elif not robots:
             raise UsageError(f"{option} must follow an --urdf FILE it applies to")
         elif self.dest == "lock":
@@ -122,6 +129,8 @@ class _UrdfAction(argparse.Action):
                 raise UsageError(f"--lock must look like JOINT=VALUE with a number (got {value!r})") from None
         elif self.dest == "controllers":
             robots[-1]["ctrl"] = True
+        elif self.dest == "bake":
+            robots[-1]["bake"] = True
         else:
             robots[-1][self.dest] = value
         ns.urdf = robots
@@ -183,6 +192,8 @@ def main(argv=None) -> int:
     ap.add_argument("--lock", action=_UrdfAction, metavar="JOINT=VALUE",
                     help="hold a joint of the preceding --urdf fixed at VALUE (repeatable)")
     ap.add_argument("--controllers", action=_UrdfAction, nargs=0, help="add every controller to the preceding --urdf")
+    ap.add_argument("--bake", action=_UrdfAction, nargs=0,
+                    help="add the preceding --urdf's dynamics with its URDF parameters baked in (<model>_baked_*)")
     ap.add_argument("--scenario", type=Path, default=None, help="validate this scenario's gains (default: SPEC §5)")
     ap.add_argument("--quiet", action="store_true", help="no progress output")
     from ftsmc.runtime.errors import OneLineParser, guarded
@@ -207,11 +218,13 @@ def _main(ap, argv) -> int:
     try:
         from ftsmc.runtime import scenario
         arms = default_models() if not args.arm and not args.urdf else []
+        baked = set(DEFAULT_BAKED) if arms else set()
         for spec in args.arm or ():
             n, pm, ctrl = _parse_arm(spec)
             arms.append((planar_arm(n, point_mass=pm), ctrl))
         for r in args.urdf or ():
             arms.append((from_urdf(r["path"], r["name"], r["tip"], r["lock"]), r["ctrl"]))
+            baked |= {arms[-1][0].name} if r["bake"] else set()
         names = [a.name for a, _ in arms]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -221,7 +234,7 @@ def _main(ap, argv) -> int:
         msg = f"missing scenario field {e}" if isinstance(e, KeyError) else str(e)
         print(f"derive-all: error: {msg}", file=sys.stderr)
         return 2
-    files = render_all(arms, progress=not args.quiet)
+    files = render_all(arms, progress=not args.quiet, baked=baked)
     if args.check:
         bad = stale(files, out)
         for rel in bad:

@@ -4,17 +4,13 @@ from __future__ import annotations
 import sympy as sp
 
 from . import spatial
+from .bridge import to_casadi
 from .controllers import CONTROLLER_IDS, controller, step_spec
+from .derivatives import dforward_spec, dinverse_spec
 from .dynamics import absolute_angle_trig
 from .program import Program, needed
 from .robots import RobotModel
-from .spec import FunctionSpec, Port, Solve, joint_port, joint_symbols, matrices
-
-
-def _ports(robot: RobotModel):
-    return (joint_port(robot, "q", robot.q), joint_port(robot, "dq", robot.dq),
-            joint_port(robot, "tau", joint_symbols(robot, "tau")), Port("p_arm", robot.params),
-            Port("p_friction", robot.friction_params))
+from .spec import FunctionSpec, Port, Solve, dynamics_ports, joint_port, joint_symbols, matrices
 
 
 def _spec(name, doc, inputs, outputs, defs=(), entries=None) -> FunctionSpec:
@@ -22,24 +18,47 @@ def _spec(name, doc, inputs, outputs, defs=(), entries=None) -> FunctionSpec:
 
 
 def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bias", solver: str = "ldl",
-                 name: str | None = None) -> FunctionSpec:
-    """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F)``: an LDL^T solve (``solver="generic"``:
-    CasADi's) of the symmetric N against the bias h = B q' + G of the model (planar family: B q'
-    expanded per trig term; URDF: Newton–Euler; ``coriolis="product"`` multiplies B by q' instead).
-    ``trig="absolute"`` rewrites sin/cos of angle sums
-    through absolute angles where that lowers their count (planar family, chosen by ``ftsmc bench``)."""
-    ports = _ports(robot)
+                 name: str | None = None, form: str = "fewest") -> FunctionSpec:
+    """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F``.
+
+    Planar family: an LDL^T solve (``solver="generic"``: CasADi's) of the symmetric Lagrangian N
+    against the bias h = B q' + G expanded per trig term (``coriolis="product"`` multiplies B by q'
+    instead); ``trig="absolute"`` rewrites sin/cos of angle sums through absolute angles where that
+    lowers their count (chosen by ``ftsmc bench``). URDF robots (``form``): ``"crba"`` the same
+    solve of the composite-rigid-body N against the Newton–Euler bias (O(n^3)), ``"aba"`` the
+    articulated-body algorithm (O(n)), ``"fewest"`` whichever of the two has fewer CasADi
+    instructions for this robot (``ftsmc bench`` counts both on chains of 2 to 16 joints)."""
+    ports = dynamics_ports(robot)
+    name = name or f"{robot.name}_dynamics_forward"
+    if robot.source == "urdf" and form == "fewest":
+        return fewest([forward_spec(robot, name=name, form="crba"), _aba_spec(robot, name)])
+    if robot.source == "urdf" and form == "aba":
+        return _aba_spec(robot, name)
     h = robot.h if coriolis == "bias" else robot.B * sp.Matrix(robot.dq) + robot.G
     both = robot.N.row_join(sp.Matrix(ports[2].symbols) - h - robot.F)
     if trig == "absolute":
         both = absolute_angle_trig(both, robot.q)
-    return _spec(name or f"{robot.name}_dynamics_forward",
-                 "Forward dynamics q'' = N^-1 (tau - B q' - G - F); tau is the total joint torque.",
+    return _spec(name, "Forward dynamics q'' = N^-1 (tau - B q' - G - F); tau is the total joint torque.",
                  ports, (("ddq", Solve(both[:, :robot.n], both[:, robot.n:], symmetric=solver == "ldl")),), robot.defs)
 
 
+def _aba_spec(robot: RobotModel, name: str) -> FunctionSpec:
+    prog = Program(defs=robot.defs)
+    kin = spatial.kinematics(prog, robot.chain, robot.q)
+    ports = dynamics_ports(robot)
+    ddq = spatial.aba(prog, robot.chain, kin, robot.dq, [t - f for t, f in zip(ports[2].symbols, robot.F)])
+    return _spec(name, "Forward dynamics q'' = N^-1 (tau - B q' - G - F) by the articulated-body algorithm; "
+                 "tau is the total joint torque.", ports, (("ddq", sp.Matrix(ddq)),), prog.defs)
+
+
+def fewest(specs: list[FunctionSpec]) -> FunctionSpec:
+    """The spec whose CasADi Function has the fewest instructions (the first of equals)."""
+    counts = [to_casadi(s).n_instructions() for s in specs]
+    return specs[counts.index(min(counts))]
+
+
 def inverse_spec(robot: RobotModel) -> FunctionSpec:
-    q, dq, _, p, _ = _ports(robot)
+    q, dq, _, p, _ = dynamics_ports(robot)
     a = joint_symbols(robot, "a")
     prog = Program(defs=robot.defs)
     tau = spatial.inverse_dynamics(prog, robot, a)
@@ -50,7 +69,7 @@ def inverse_spec(robot: RobotModel) -> FunctionSpec:
 
 def regressor_spec(robot: RobotModel) -> FunctionSpec:
     """``Y(q, q', a)`` with ``N a + B q' + G = Y pi``, pi the inertial entries of p_arm (all but g)."""
-    q, dq, _, _, _ = _ports(robot)
+    q, dq, _, _, _ = dynamics_ports(robot)
     a = joint_symbols(robot, "a")
     prog = Program(defs=robot.defs)
     kin = spatial.kinematics(prog, robot.chain, robot.q)
@@ -63,15 +82,21 @@ def regressor_spec(robot: RobotModel) -> FunctionSpec:
                  {"Y": [s.name for s in robot.params[:-1]]})
 
 
-def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
-    """mass, coriolis, gravity, friction, energy, forward, inverse (and regressor where the
-    parameters enter linearly: URDF robots)."""
-    q, dq, _, p, pf = _ports(robot)
+def matrix_specs(robot: RobotModel) -> list[FunctionSpec]:
+    """mass N(q), coriolis B(q, q') and gravity G(q) of the plant."""
+    q, dq, _, p, _ = dynamics_ports(robot)
     name, d = robot.name, robot.defs
-    out = [
-        _spec(f"{name}_dynamics_mass", "Mass matrix N(q) = d^2 T / dq'^2.", (q, p), (("N", robot.N),), d),
-        _spec(f"{name}_dynamics_coriolis", "B(q, q') from Christoffel symbols of N.", (q, dq, p), (("B", robot.B),), d),
-        _spec(f"{name}_dynamics_gravity", "G(q) = dV/dq.", (q, p), (("G", robot.G),), d),
+    return [_spec(f"{name}_dynamics_mass", "Mass matrix N(q) = d^2 T / dq'^2.", (q, p), (("N", robot.N),), d),
+            _spec(f"{name}_dynamics_coriolis", "B(q, q') from Christoffel symbols of N.", (q, dq, p), (("B", robot.B),), d),
+            _spec(f"{name}_dynamics_gravity", "G(q) = dV/dq.", (q, p), (("G", robot.G),), d)]
+
+
+def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
+    """mass, coriolis, gravity, friction, energy, forward, inverse (and for URDF robots the
+    regressor, where the parameters enter linearly, and the derivatives dforward, dinverse)."""
+    q, dq, _, p, pf = dynamics_ports(robot)
+    name, d = robot.name, robot.defs
+    out = matrix_specs(robot) + [
         _spec(f"{name}_dynamics_friction", "F(q') = Fc tanh(q'/vs) + Fv q'.", (dq, pf), (("F", robot.F),)),
         _spec(f"{name}_dynamics_energy", "Kinetic and potential energy T, V.",
               (q, dq, p), (("T", sp.Matrix([robot.T])), ("V", sp.Matrix([robot.V]))), d),
@@ -79,7 +104,7 @@ def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
         inverse_spec(robot),
     ]
     if robot.source == "urdf":
-        out.append(regressor_spec(robot))
+        out += [regressor_spec(robot), dforward_spec(robot), dinverse_spec(robot)]
     return out
 
 

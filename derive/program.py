@@ -63,3 +63,50 @@ def inline(expr, defs) -> sp.Expr:
     for s, e in defs:
         table[s] = e.xreplace(table)
     return expr.xreplace(table)
+
+
+def jacobian(prog: Program, exprs, wrt) -> sp.Matrix:
+    """``d exprs / d wrt`` by forward-mode differentiation of ``prog``'s straight-line program:
+    each intermediate's derivative along each symbol of ``wrt`` it depends on becomes one new
+    intermediate (chain rule over SymPy's derivative of its one small expression). Symbols that
+    are neither in ``wrt`` nor defined in ``prog`` are held constant."""
+    exprs = list(exprs)
+    index = {s: e for s, e in prog.defs}
+    dot = {w: {i: sp.S.One} for i, w in enumerate(wrt)}
+
+    def tangent(e):
+        acc = {}
+        for t in sorted(e.free_symbols & dot.keys(), key=sp.default_sort_key):
+            d = _diff(e, t)
+            if not d.is_Atom:
+                d = prog.let(d.xreplace({f: prog._memo[f] for f in d.atoms(sp.Function) if f in prog._memo}))
+            for i, dt in dot[t].items():
+                acc.setdefault(i, []).append(sp.Mul(d, dt))
+        return {i: v for i, v in ((i, sp.Add(*terms)) for i, terms in acc.items()) if v != 0}
+
+    for s, _ in needed(prog.defs, exprs):
+        d = tangent(index[s])
+        if d:
+            dot[s] = {i: prog.let(v) for i, v in d.items()}
+    J = sp.zeros(len(exprs), len(wrt))
+    for r, e in enumerate(exprs):
+        for i, v in tangent(sp.sympify(e)).items():
+            J[r, i] = prog.let(v)
+    return J
+
+
+def _diff(e, t):
+    """``d e / d t``: sums and products term by term (SymPy's ``diff`` builds a Derivative first,
+    which costs a hundred times more on the program's short polynomials), the rest by ``diff``."""
+    if e == t:
+        return sp.S.One
+    if t not in e.free_symbols:
+        return sp.S.Zero
+    if e.is_Add:
+        return sp.Add(*[_diff(a, t) for a in e.args])
+    if e.is_Mul:
+        a = e.args
+        return sp.Add(*[sp.Mul(*a[:i], _diff(x, t), *a[i + 1:]) for i, x in enumerate(a) if t in x.free_symbols])
+    if e.is_Pow and e.exp.is_Number:
+        return e.exp * e.base ** (e.exp - 1) * _diff(e.base, t)
+    return sp.diff(e, t)

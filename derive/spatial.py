@@ -189,6 +189,108 @@ def crba(prog: Program, chain: Chain, kin) -> sp.Matrix:
     return N
 
 
+def _skew(a):
+    return [[sp.S.Zero, -a[2], a[1]], [a[2], sp.S.Zero, -a[0]], [-a[1], a[0], sp.S.Zero]]
+
+
+def _matmul(A, B):
+    return [[sum((A[i][k] * B[k][j] for k in range(3)), sp.S.Zero) for j in range(3)] for i in range(3)]
+
+
+def _transpose(A):
+    return [[A[j][i] for j in range(3)] for i in range(3)]
+
+
+def _sym(prog, entry):
+    """The symmetric 3x3 matrix whose upper-triangle entries are ``entry(i, j)``, each one intermediate."""
+    M = [[None] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(i, 3):
+            M[i][j] = M[j][i] = prog.let(entry(i, j))
+    return M
+
+
+def _full(prog, M):
+    return [prog.vec(row) for row in M]
+
+
+def _blocks_times(IA, m):
+    """A spatial (articulated) inertia ``[[A, B], [B^T, C]]`` times the motion ``m = (w, v)``."""
+    A, B, C = IA
+    w, v = m
+    return _add(_mul(A, w), _mul(B, v)), _add(_tmul(B, w), _mul(C, v))
+
+
+def _inertia_to_parent(prog, R, p, IA):
+    """``X^T I X`` of a body whose frame sits at (R, p) in its parent: the inertia seen at the
+    parent's origin in the parent's frame (rotation, then the shift by p; symmetric halves once)."""
+    A, B, C = IA
+    RA, RC = _matmul(R, A), _matmul(R, C)
+    A1 = _sym(prog, lambda i, j: _dot(RA[i], R[j]))
+    C1 = _sym(prog, lambda i, j: _dot(RC[i], R[j]))
+    B1 = _full(prog, _matmul(_matmul(R, B), _transpose(R)))
+    P = _skew(p)
+    Bp = _full(prog, [[B1[i][j] + _dot(P[i], [C1[k][j] for k in range(3)]) for j in range(3)] for i in range(3)])
+    Ap = _sym(prog, lambda i, j: A1[i][j] - _dot(B1[i], [P[k][j] for k in range(3)]) + _dot(P[i], Bp[j]))
+    return Ap, Bp, C1
+
+
+def _null(axis) -> set:
+    """{i} when ``axis`` is the i-th coordinate axis (up to sign), else the empty set."""
+    nz = [i for i, a in enumerate(axis) if a != 0]
+    return set(nz) if len(nz) == 1 else set()
+
+
+def aba(prog: Program, chain: Chain, kin, dq, tau) -> list[sp.Expr]:
+    """Articulated-body algorithm (Featherstone 2008, Table 7.1): ``q''`` from tau in O(n), the
+    articulated inertias as 3x3 blocks ``[[A, B], [B^T, C]]`` (A, C symmetric) in body frames."""
+    n = len(chain.joints)
+    vs, cs, IA, pA, S = [], [], [], [], [_subspace(jt) for jt in chain.joints]
+    for k, (body, (R, p)) in enumerate(zip(chain.bodies, kin)):
+        vJ = (_scale(S[k][0], dq[k]), _scale(S[k][1], dq[k]))
+        if k:
+            w_in, v_in = _motion_in(R, p, vs[-1])
+            v = _let2(prog, (_add(w_in, vJ[0]), _add(v_in, vJ[1])))
+            cs.append(_let2(prog, _cross_motion(v, vJ)))
+        else:
+            v = vJ
+            cs.append((list(Z3), list(Z3)))
+        vs.append(v)
+        IA.append(([list(r) for r in body.I], _skew(body.mc), [[body.m if i == j else sp.S.Zero for j in range(3)]
+                                                            for i in range(3)]))
+        pA.append(_let2(prog, _cross_force(v, _inertia_times(body, v))))
+    U, Dinv, u = [None] * n, [None] * n, [None] * n
+    for k in reversed(range(n)):
+        U[k] = _let2(prog, _blocks_times(IA[k], S[k]))
+        Dinv[k] = prog.let(1 / (_dot(S[k][0], U[k][0]) + _dot(S[k][1], U[k][1])))
+        u[k] = prog.let(tau[k] - _dot(S[k][0], pA[k][0]) - _dot(S[k][1], pA[k][1]))
+        if not k:
+            break
+        (A, B, C), (Un, Uf) = IA[k], U[k]
+        Udn, Udf = prog.vec(_scale(Un, Dinv[k])), prog.vec(_scale(Uf, Dinv[k]))
+        za, zl = _null(S[k][0]), _null(S[k][1])      # Ia S = 0: an axis along a coordinate zeroes a row and column
+        Ia = (_sym(prog, lambda i, j: 0 if za & {i, j} else A[i][j] - Un[i] * Udn[j]),
+              _full(prog, [[0 if i in za or j in zl else B[i][j] - Un[i] * Udf[j] for j in range(3)] for i in range(3)]),
+              _sym(prog, lambda i, j: 0 if zl & {i, j} else C[i][j] - Uf[i] * Udf[j]))
+        Ic = _blocks_times(Ia, cs[k])
+        pa = _let2(prog, ([pA[k][0][i] + Ic[0][i] + Udn[i] * u[k] for i in range(3)],
+                          [pA[k][1][i] + Ic[1][i] + Udf[i] * u[k] for i in range(3)]))
+        Ap, Bp, Cp = _inertia_to_parent(prog, *kin[k], Ia)
+        A0, B0, C0 = IA[k - 1]
+        IA[k - 1] = tuple([[X[i][j] + Y[i][j] for j in range(3)] for i in range(3)]
+                          for X, Y in ((A0, Ap), (B0, Bp), (C0, Cp)))
+        fp = _force_out(*kin[k], pa)
+        pA[k - 1] = _let2(prog, (_add(pA[k - 1][0], fp[0]), _add(pA[k - 1][1], fp[1])))
+    a = (list(Z3), [-chain.g * d for d in chain.down])
+    ddq = []
+    for k, (R, p) in enumerate(kin):
+        aw, av = _motion_in(R, p, a)
+        a = _let2(prog, (_add(aw, cs[k][0]), _add(av, cs[k][1])))
+        ddq.append(prog.let((u[k] - _dot(U[k][0], a[0]) - _dot(U[k][1], a[1])) * Dinv[k]))
+        a = _let2(prog, (_add(a[0], _scale(S[k][0], ddq[k])), _add(a[1], _scale(S[k][1], ddq[k]))))
+    return ddq
+
+
 def jacobians(prog: Program, chain: Chain, kin):
     """Body Jacobians: per body k, the columns ``X_(k<-j) S_j`` (j <= k) in body k's frame."""
     cols, out = [], []

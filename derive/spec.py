@@ -12,7 +12,7 @@ import sympy as sp
 
 @dataclass(frozen=True)
 class Solve:
-    """The column ``A^-1 b`` (kept unexpanded: a linear solve, not a symbolic inverse).
+    """The columns ``A^-1 b`` (kept unexpanded: a linear solve, not a symbolic inverse).
 
     ``symmetric``: A is symmetric positive definite (a mass matrix), solved by LDL^T."""
 
@@ -57,17 +57,20 @@ class FunctionSpec:
     # auxiliary columns: (symbols, Solve) pairs, in order; each binds its symbols to the solve's
     # entries, usable by later solves and by the outputs (one linear solve, never an inverse)
     solves: tuple[tuple[tuple[sp.Symbol, ...], Solve], ...] = ()
-    defs: tuple = ()                         # intermediates (symbol, expr), in order; before the solves
+    defs: tuple = ()                         # intermediates (symbol, expr), in order; one that uses a
+                                             # solve's symbols (directly or not) is evaluated after the solves
+    constants: tuple = ()                    # (symbol, number) pairs: symbols of the derivation fixed to
+                                             # numbers (baked parameters), not inputs
 
     def free_symbols_ok(self) -> None:
         """Every symbol the outputs use must be an input (a check on the derivation)."""
-        known = {s for p in self.inputs for s in p.symbols}
+        known = {s for p in self.inputs for s in p.symbols} | {s for syms, _ in self.solves for s in syms} | \
+            {s for s, _ in self.constants}
         for s, e in self.defs:
             extra = sorted(t.name for t in e.free_symbols - known)
             if extra:
                 raise ValueError(f"{self.name}: intermediate {s} uses symbols that are not defined before it: {extra}")
             known.add(s)
-        known |= {s for syms, _ in self.solves for s in syms}
         used = set().union(*(m.free_symbols for m in matrices(self.outputs, self.solves)))
         extra = sorted(s.name for s in used - known)
         if extra:
@@ -84,3 +87,10 @@ def joint_symbols(robot, prefix: str) -> tuple[sp.Symbol, ...]:
 def joint_port(robot, name: str, symbols) -> Port:
     """A per-joint input; a URDF robot's entries are its joint names (SPEC §8)."""
     return Port(name, tuple(symbols), robot.joints if robot.source == "urdf" else None)
+
+
+def dynamics_ports(robot) -> tuple[Port, ...]:
+    """The inputs of the forward dynamics: q, dq, tau (per joint), p_arm, p_friction."""
+    return (joint_port(robot, "q", robot.q), joint_port(robot, "dq", robot.dq),
+            joint_port(robot, "tau", joint_symbols(robot, "tau")), Port("p_arm", robot.params),
+            Port("p_friction", robot.friction_params))

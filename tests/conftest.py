@@ -13,12 +13,17 @@ _SIG = {"sig": lambda x, r: np.sign(x) * np.abs(x) ** r}
 
 def lambdify_spec(spec: FunctionSpec):
     """Evaluate a FunctionSpec with SymPy lambdify (NumPy), Solve by numpy.linalg.solve; the
-    spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments."""
+    spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments (with
+    the intermediates that do not use them; the outputs see every intermediate)."""
     args = [list(p.symbols) for p in spec.inputs]
+    later = {s for syms, _ in spec.solves for s in syms}
+    for s, e in spec.defs:
+        if e.free_symbols & later:
+            later.add(s)
+    before = [d for d in spec.defs if d[0] not in later]
 
-    cse = (lambda exprs: (list(spec.defs), exprs)) if spec.defs else False
-
-    def part(out, args):
+    def part(out, args, defs=tuple(spec.defs)):
+        cse = (lambda exprs: (list(defs), exprs)) if defs else False
         if isinstance(out, Solve):
             fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"], cse=cse)
             fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"], cse=cse)
@@ -28,7 +33,7 @@ def lambdify_spec(spec: FunctionSpec):
 
     lets = []
     for syms, out in spec.solves:
-        lets.append(part(out, list(args)))
+        lets.append(part(out, list(args), before))
         args = args + [list(syms)]
     parts = [part(out, args) for _, out in spec.outputs]
 
@@ -72,11 +77,13 @@ def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
 @pytest.fixture(scope="session")
 def specs():
     """Every FunctionSpec derive-all generates by default, by name."""
-    from ftsmc.derive.cli import default_models
+    from ftsmc.derive.baked import baked_specs
+    from ftsmc.derive.cli import DEFAULT_BAKED, default_models
     from ftsmc.derive.functions import controller_specs, dynamics_specs
     out = {}
     for arm, with_ctrl in default_models():
-        for s in dynamics_specs(arm) + (controller_specs(arm) if with_ctrl else []):
+        baked = baked_specs(arm) if arm.name in DEFAULT_BAKED else []
+        for s in dynamics_specs(arm) + (controller_specs(arm) if with_ctrl else []) + baked:
             out[s.name] = s
     return out
 

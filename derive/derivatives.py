@@ -1,0 +1,60 @@
+"""Derivatives of the dynamics for optimal control (issue 19): ``d q''/d(q, q', tau)`` and
+``d tau/d(q, q', q'')`` as generated functions.
+
+Analytic where it is cheap, forward-mode differentiation of the straight-line program where it is
+not (Carpentier and Mansard, "Analytical derivatives of rigid body dynamics algorithms", RSS
+2018): ``d tau/d q''`` is the mass matrix N (composite-rigid-body algorithm), ``d tau/d(q, q')``
+the Newton–Euler program differentiated along the 2n joint coordinates
+(:func:`~ftsmc.derive.program.jacobian`); forward dynamics ``q'' = N^-1 (tau - h - F)`` then
+gives ``d q''/d tau = N^-1`` and ``d q''/d(q, q') = -N^-1 (d tau/d(q, q') + (0, dF/dq'))`` at
+``q'' = FD(q, q', tau)``, with one LDL^T factorisation of N for every column. Differentiating the
+whole forward dynamics instead (through the LDL^T solve or the articulated-body recursion) costs
+about twice the instructions (``docs/optimal-control.md``).
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from . import spatial
+from .program import Program, jacobian, needed
+from .robots import RobotModel
+from .spec import FunctionSpec, Solve, dynamics_ports, joint_port, joint_symbols, matrices
+
+
+def dinverse_spec(robot: RobotModel, name: str | None = None) -> FunctionSpec:
+    """``d tau / d(q, q', a)`` of ``tau = N(q) a + B(q, q') q' + G(q)`` (friction not included)."""
+    a = joint_symbols(robot, "a")
+    q, dq, _, p, _ = dynamics_ports(robot)
+    prog = Program(defs=robot.defs)
+    tau = spatial.inverse_dynamics(prog, robot, a)
+    n = robot.n
+    J = jacobian(prog, tau, robot.q + robot.dq)
+    outs = (("dtau_dq", J[:, :n]), ("dtau_ddq", J[:, n:]), ("dtau_da", robot.N))
+    return FunctionSpec(name or f"{robot.name}_dynamics_dinverse",
+                        "Derivatives of the inverse dynamics tau = N(q) a + B(q, q') q' + G(q): dtau/dq, "
+                        "dtau/dq', dtau/da = N(q) (row i: tau_i); friction not included.",
+                        (q, dq, joint_port(robot, "a", a), p), outs, defs=needed(prog.defs, matrices(outs)))
+
+
+def dforward_spec(robot: RobotModel, name: str | None = None) -> FunctionSpec:
+    """``q''`` and ``d q''/d(q, q', tau)`` of ``q'' = N^-1 (tau - B q' - G - F)``."""
+    ports = dynamics_ports(robot)
+    tau_s = ports[2].symbols
+    ddq = joint_symbols(robot, "ddq")
+    n = robot.n
+    N = robot.N
+    prog = Program(defs=robot.defs)
+    tau_id = spatial.inverse_dynamics(prog, robot, ddq)            # = tau - F at q'' = FD(q, q', tau)
+    J = jacobian(prog, list(tau_id) + list(robot.F), robot.q + robot.dq)
+    Jq, Jv = J[:n, :n], J[:n, n:] + J[n:, n:]
+    solves = ((ddq, Solve(N, sp.Matrix(tau_s) - robot.h - robot.F, symmetric=True)),)
+    outs = (("ddq", sp.Matrix(ddq)), ("ddq_dq", Solve(N, -Jq, symmetric=True)),
+            ("ddq_ddq", Solve(N, -Jv, symmetric=True)), ("ddq_dtau", Solve(N, sp.eye(n), symmetric=True)))
+    return FunctionSpec(name or f"{robot.name}_dynamics_dforward",
+                        "Forward dynamics q'' = N^-1 (tau - B q' - G - F) and its derivatives dq''/dq, dq''/dq', "
+                        "dq''/dtau = N^-1 (row i: q''_i); tau is the total joint torque.", ports, outs,
+                        solves=solves, defs=needed(prog.defs, matrices(outs, solves)))
+
+
+def derivative_specs(robot: RobotModel) -> list[FunctionSpec]:
+    return [dforward_spec(robot), dinverse_spec(robot)]
