@@ -14,8 +14,10 @@ _SIG = {"sig": lambda x, r: np.sign(x) * np.abs(x) ** r}
 def lambdify_spec(spec: FunctionSpec):
     """Evaluate a FunctionSpec with SymPy lambdify (NumPy), Solve by numpy.linalg.solve; the
     spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments (with
-    the intermediates that do not use them; the outputs see every intermediate)."""
-    args = [list(p.symbols) for p in spec.inputs]
+    the intermediates that do not use them; the outputs see every intermediate). Baked constants
+    are one more argument, with their values."""
+    consts = [[s for s, _ in spec.constants]] if spec.constants else []
+    args = [list(p.symbols) for p in spec.inputs] + consts
     later = {s for syms, _ in spec.solves for s in syms}
     for s, e in spec.defs:
         if e.free_symbols & later:
@@ -38,7 +40,7 @@ def lambdify_spec(spec: FunctionSpec):
     parts = [part(out, args) for _, out in spec.outputs]
 
     def call(*a):
-        vals = [list(map(float, np.ravel(x))) for x in a]
+        vals = [list(map(float, np.ravel(x))) for x in a] + [[float(v) for _, v in spec.constants]] * len(consts)
         for f in lets:
             vals.append(list(np.ravel(f(*vals))))
         return [p(*vals) for p in parts]

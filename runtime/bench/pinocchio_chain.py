@@ -1,4 +1,5 @@
-"""Pinocchio's C++ ``aba`` and ``rnea`` for a serial chain given as the manifest's plain data
+"""Pinocchio's C++ ``aba`` and ``rnea`` and their derivatives (``computeABADerivatives``,
+``computeRNEADerivatives``) for a serial chain given as the manifest's plain data
 (``csrc/bench_pinocchio_chain.cpp``, header-only, built once and cached)."""
 from __future__ import annotations
 
@@ -31,6 +32,8 @@ class PinocchioChain:
         lib.pinc_free.argtypes = [ctypes.c_void_p]
         lib.pinc_aba.argtypes = [ctypes.c_void_p] + [dp] * 5
         lib.pinc_rnea.argtypes = [ctypes.c_void_p] + [dp] * 4
+        lib.pinc_aba_derivatives.argtypes = [ctypes.c_void_p] + [dp] * 8
+        lib.pinc_rnea_derivatives.argtypes = [ctypes.c_void_p] + [dp] * 6
         lib.pinc_time.argtypes = [ctypes.c_void_p, ctypes.c_int] + [dp] * 4 + [ctypes.c_long, ctypes.c_int, dp]
         self._lib, self.n = lib, len(chain)
         types = np.array([_TYPES[j["type"]] for j in chain], np.int32)
@@ -58,11 +61,25 @@ class PinocchioChain:
         self._lib.pinc_rnea(self._h, _c(q), _c(dq), _c(a), out)
         return out
 
+    def dforward(self, q, dq, tau, pf) -> list[np.ndarray]:
+        """q'', dq''/dq, dq''/dq', dq''/dtau (friction included, as the generated dforward)."""
+        n = self.n
+        out = [np.zeros(n)] + [np.zeros((n, n)) for _ in range(3)]
+        self._lib.pinc_aba_derivatives(self._h, _c(q), _c(dq), _c(tau), self._pf(pf), *out)
+        return out
+
+    def dinverse(self, q, dq, a) -> list[np.ndarray]:
+        """dtau/dq, dtau/dq', dtau/da."""
+        out = [np.zeros((self.n, self.n)) for _ in range(3)]
+        self._lib.pinc_rnea_derivatives(self._h, _c(q), _c(dq), _c(a), *out)
+        return out
+
     def sampler(self, which: str, inputs, sample_s: float) -> Sampler:
-        """ns per call of ``forward`` (inputs q, dq, tau, p_friction) or ``inverse`` (q, dq, a)."""
-        kind = {"forward": 0, "inverse": 1}[which]
+        """ns per call of ``forward`` or ``dforward`` (inputs q, dq, tau, p_friction), ``inverse``
+        or ``dinverse`` (q, dq, a)."""
+        kind = {"forward": 0, "inverse": 1, "dforward": 2, "dinverse": 3}[which]
         q, dq, x = (_c(v) for v in inputs[:3])
-        pf = self._pf(inputs[3]) if kind == 0 else np.zeros(1)
+        pf = self._pf(inputs[3]) if kind in (0, 2) else np.zeros(1)
         ns = np.zeros(1)
         self._lib.pinc_time(self._h, kind, q, dq, x, pf, 2000, 1, ns)
         n_calls = max(1000, int(sample_s * 1e9 / max(ns[0], 0.1)))

@@ -27,9 +27,20 @@ def _cmeel_prefix() -> Path | None:
     return prefix if (prefix / "include" / "pinocchio").is_dir() else None
 
 
-def build_pinocchio_harness(name: str) -> Path:
+def _casadi_flags() -> tuple[list[str], list[str]]:
+    """Compile and link flags for CasADi's C++ API from the casadi wheel (headers and libcasadi)."""
+    import casadi
+    root = Path(casadi.__file__).parent
+    if not (root / "include" / "casadi" / "casadi.hpp").is_file() or not list(root.glob("libcasadi.so*")):
+        raise BuildError("the casadi wheel has no C++ headers or libcasadi.so")
+    return [f"-I{root / 'include'}"], [f"-L{root}", "-lcasadi", f"-Wl,-rpath,{root}"]
+
+
+def build_pinocchio_harness(name: str, casadi: bool = False) -> Path:
     """``csrc/<name>`` compiled against the pin wheel's headers (header-only, g++ -O2 -DNDEBUG)
-    into a cached shared library (about a minute the first time)."""
+    into a cached shared library (about a minute the first time); ``casadi``: an executable
+    linked with the casadi wheel's libcasadi, Pinocchio on ``casadi::SX`` (-O0: it only builds
+    expressions; several minutes the first time)."""
     prefix = _cmeel_prefix()
     if prefix is None:
         raise BuildError("the pin wheel has no headers under cmeel.prefix")
@@ -40,16 +51,22 @@ def build_pinocchio_harness(name: str) -> Path:
     if shutil.which(cxx) is None:
         raise BuildError(f"no C++ compiler {cxx!r}")
     src = csrc() / name
-    flags = ["-std=c++17", "-O2", "-DNDEBUG", "-fPIC", "-shared", f"-I{inc}", f"-I{inc / 'eigen3'}",
+    kind = ["-O0", "-DNDEBUG"] if casadi else ["-O2", "-DNDEBUG", "-fPIC", "-shared"]
+    flags = ["-std=c++17", *kind, f"-I{inc}", f"-I{inc / 'eigen3'}",
              "-I/usr/include/eigen3", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
              "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
-    h = hashlib.sha256(json.dumps([cxx, flags, version("pin")]).encode() + src.read_bytes())
-    out = cache_dir() / f"{src.stem.replace('_', '-')}-{h.hexdigest()[:16]}.so"
+    link = []
+    if casadi:
+        cflags, link = _casadi_flags()
+        flags += cflags
+    key = [cxx, flags, version("pin")] + ([link, version("casadi")] if casadi else [])
+    h = hashlib.sha256(json.dumps(key).encode() + src.read_bytes())
+    out = cache_dir() / f"{src.stem.replace('_', '-')}-{h.hexdigest()[:16]}{'' if casadi else '.so'}"
     if not out.exists():
-        say(f"compiling {name} (header-only Pinocchio C++, about a minute, cached) ...")
+        say(f"compiling {name} (Pinocchio C++ from the wheel's headers, minutes, cached) ...")
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(f".{os.getpid()}.tmp")
-        proc = subprocess.run([cxx, *flags, str(src), "-o", str(tmp)], capture_output=True, text=True)
+        proc = subprocess.run([cxx, *flags, str(src), "-o", str(tmp), *link], capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(f"compiling {name} failed:\n{proc.stderr[-2000:]}")
         tmp.replace(out)

@@ -3,10 +3,13 @@
 Forward dynamics (``fd_ns.<robot>``): the generated ``<robot>_dynamics_forward`` (``ftsmc``),
 a recursive ABA in CasADi SX from the manifest's chain with derive-all's codegen options
 (``casadi_recursive``, :mod:`.spatial`) and Pinocchio's C++ ``aba`` (``pinocchio_cxx``,
-:mod:`.pinocchio_chain`). Inverse dynamics (``id_ns.<robot>``): the generated
+:mod:`.pinocchio_chain`), and those of issue 19 (:mod:`.peers`): the baked ``<robot>_baked_forward``
+(``ftsmc_baked``) and Pinocchio's ``aba`` on CasADi SX with the parameters as constants
+(``pinocchio_casadi_baked``) and as symbols (``pinocchio_casadi``). Inverse dynamics (``id_ns.<robot>``): the generated
 ``<robot>_dynamics_inverse``, a CasADi SX RNEA and Pinocchio's ``rnea``. Every contender is checked
 against the others on random states (URDF inertias scaled per body) before it is timed: only the
-largest group that agrees pairwise is timed (NaN is a disagreement). ``derive_s.<robot>``
+largest group that agrees pairwise is timed (NaN is a disagreement); the baked contenders are
+checked against ``ftsmc`` at the baked values. ``derive_s.<robot>``
 is the wall time of ``derive-all --urdf FILE --name ROBOT`` with every controller.
 """
 from __future__ import annotations
@@ -22,6 +25,7 @@ from ..build import BuildError, generated_dir, manifest
 from .derive_all import derive_cmd
 from .harness import CHECK_TOL, Modes, Skip, TimedC, codegen_c, interleaved, max_rel_err, not_measured, say, stats
 from .machine import version
+from .peers import forward_peers
 from . import spatial
 
 ROBOTS = ("ur5", "panda")
@@ -37,9 +41,9 @@ def model_entry(robot: str) -> dict:
 
 
 def dynamics_entry(robot: str, kind: str) -> dict:
-    """The manifest entry of ``robot``'s function of ``kind`` (forward, inverse)."""
+    """The manifest entry of ``robot``'s dynamics function of ``kind`` (forward, inverse, ...)."""
     for name, e in manifest()["functions"].items():
-        if e.get("model") == robot and e.get("kind") == kind:
+        if e.get("model") == robot and e.get("block") == "dynamics" and e.get("kind") == kind:
             return e
     raise Skip(f"no {kind} dynamics of {robot} in generated/manifest.json")
 
@@ -144,6 +148,12 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
     samplers_i = {"ftsmc": lambda: ours_i.sampler(t_in[:4], modes.robot_sample_s),
                   "casadi_recursive": lambda: rec_i.sampler(t_in[:4], modes.robot_sample_s)}
     fd, idn = {}, {}
+    peers = forward_peers(robot, fe, fidx, p_arm, pin_choice, work)
+    fd.update(peers.skipped)
+    ops["fd"].update(peers.ops)
+    for name, t in peers.runtime.items():
+        fwd[name] = lambda *a, t=t: t(*a)[0]
+        samplers_f[name] = lambda t=t: t.sampler(t_in, modes.robot_sample_s)
     try:
         pins = {}
 
@@ -171,8 +181,27 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
                 fig[name] = not_measured(f"disagrees with the other contenders (max rel. error {worst:.2e})")
                 say(f"WARNING: {robot} {kind} {name} disagrees with the others: {errs}")
         timed_now = {k: samplers[k]() for k in calls if k in ok}
+        if kind == "fd":
+            timed_now.update(_baked_checked(peers, fwd["ftsmc"], n, errs, fig, modes, t_in))
         fig.update(interleaved(timed_now, modes.robot_repeats))
     return fd, idn, checks, ops
+
+
+def _baked_checked(peers, ours, n: int, errs: dict, fig: dict, modes: Modes, t_in) -> dict:
+    """Samplers of the baked contenders that agree with ``ours`` at the baked values (50 random
+    states); the others get a not_measured figure. Errors go into ``errs`` as ``ftsmc~<name>``."""
+    rng = np.random.default_rng(19)
+    at_values = [[rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n), *peers.values]
+                 for _ in range(50)]
+    out = {}
+    for name, t in peers.baked.items():
+        errs[f"ftsmc~{name}"] = e = max_rel_err(ours, lambda q, dq, x, p, pf, t=t: t(q, dq, x)[0], at_values)
+        if e <= CHECK_TOL:
+            out[name] = t.sampler(t_in[:3], modes.robot_sample_s)
+        else:
+            fig[name] = not_measured(f"disagrees with ftsmc at the baked values (max rel. error {e:.2e})")
+            say(f"WARNING: {name} disagrees with ftsmc at the baked values: {e:.2e}")
+    return out
 
 
 def bench_derive_robot(modes: Modes, robot: str, work: Path) -> dict:

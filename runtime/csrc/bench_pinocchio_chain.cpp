@@ -4,11 +4,15 @@
  * parameters (Pinocchio's toDynamicParameters order), then g along the unit gravity vector.
  * Joints along +x/+y/+z become JointModelR{X,Y,Z}/P{X,Y,Z} like Pinocchio's URDF parser, others
  * Revolute/PrismaticUnaligned. The forward call takes the friction of SPEC §7 off tau first
- * (p_friction = [Fc_1..Fc_n, vs, Fv_1..Fv_n]), so it computes the generated forward dynamics.
- * C ABI for ctypes: pinc_build, pinc_free, pinc_aba, pinc_rnea, pinc_time. */
+ * (p_friction = [Fc_1..Fc_n, vs, Fv_1..Fv_n]), so it computes the generated forward dynamics; its
+ * derivatives (computeABADerivatives) add the friction's dF/dq' to dq''/dq' (issue 19).
+ * C ABI for ctypes: pinc_build, pinc_free, pinc_aba, pinc_rnea, pinc_aba_derivatives,
+ * pinc_rnea_derivatives, pinc_time. */
 #include <time.h>
 
+#include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
@@ -16,8 +20,11 @@ namespace {
 struct Chain {
     pinocchio::Model model;
     pinocchio::Data data;
-    Eigen::VectorXd tq;
-    explicit Chain(const pinocchio::Model &m) : model(m), data(m), tq(m.nv) {}
+    Eigen::VectorXd tq, dF;
+    Eigen::MatrixXd d1, d2, d3;     /* derivatives: dq''/dq, dq''/dq', dq''/dtau or dtau/dq, dtau/dq', dtau/da */
+    explicit Chain(const pinocchio::Model &m)
+        : model(m), data(m), tq(m.nv), dF(m.nv), d1(Eigen::MatrixXd::Zero(m.nv, m.nv)),
+          d2(Eigen::MatrixXd::Zero(m.nv, m.nv)), d3(Eigen::MatrixXd::Zero(m.nv, m.nv)) {}
 };
 
 double now_ns() {
@@ -39,6 +46,38 @@ inline const Eigen::VectorXd &forward(Chain &c, const double *q, const double *d
     for (int i = 0; i < n; ++i) c.tq[i] = tau[i] - (pf[i] * std::tanh(dq[i] / vs) + pf[n + 1 + i] * dq[i]);
     Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n);
     return pinocchio::aba(c.model, c.data, qv, vv, c.tq);
+}
+
+/* computeABADerivatives at tau - F(q'); dq''/dq' gets -N^-1 dF/dq'; N^-1 filled (Pinocchio: upper). */
+inline void dforward(Chain &c, const double *q, const double *dq, const double *tau, const double *pf) {
+    const int n = static_cast<int>(c.model.nv);
+    const double vs = pf[n];
+    for (int i = 0; i < n; ++i) {
+        const double t = std::tanh(dq[i] / vs);
+        c.tq[i] = tau[i] - (pf[i] * t + pf[n + 1 + i] * dq[i]);
+        c.dF[i] = pf[i] * (1.0 - t * t) / vs + pf[n + 1 + i];
+    }
+    Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n);
+    pinocchio::computeABADerivatives(c.model, c.data, qv, vv, c.tq, c.d1, c.d2, c.d3);
+    c.d3.triangularView<Eigen::StrictlyLower>() = c.d3.transpose().triangularView<Eigen::StrictlyLower>();
+    for (int j = 0; j < n; ++j) c.d2.col(j) -= c.d3.col(j) * c.dF[j];
+}
+
+inline void dinverse(Chain &c, const double *q, const double *dq, const double *a) {
+    const int n = static_cast<int>(c.model.nv);
+    Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n), av(a, n);
+    pinocchio::computeRNEADerivatives(c.model, c.data, qv, vv, av, c.d1, c.d2, c.d3);
+    c.d3.triangularView<Eigen::StrictlyLower>() = c.d3.transpose().triangularView<Eigen::StrictlyLower>();
+}
+
+void copy_out(const Chain &c, double *d1, double *d2, double *d3) {     /* row-major */
+    const int n = static_cast<int>(c.model.nv);
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+            d1[n * i + j] = c.d1(i, j);
+            d2[n * i + j] = c.d2(i, j);
+            d3[n * i + j] = c.d3(i, j);
+        }
 }
 
 inline const Eigen::VectorXd &inverse(Chain &c, const double *q, const double *dq, const double *a) {
@@ -101,8 +140,25 @@ int pinc_rnea(void *h, const double *q, const double *dq, const double *a, doubl
     return 0;
 }
 
-/* ns per call of each of `repeats` samples of `n_calls` calls; which: 0 aba, 1 rnea
- * (x is tau or a; pf unused for rnea). */
+int pinc_aba_derivatives(void *h, const double *q, const double *dq, const double *tau, const double *pf,
+                         double *ddq, double *d_dq, double *d_dv, double *d_dtau) {
+    Chain &c = *static_cast<Chain *>(h);
+    dforward(c, q, dq, tau, pf);
+    for (int i = 0; i < c.model.nv; ++i) ddq[i] = c.data.ddq[i];
+    copy_out(c, d_dq, d_dv, d_dtau);
+    return 0;
+}
+
+int pinc_rnea_derivatives(void *h, const double *q, const double *dq, const double *a, double *d_dq,
+                          double *d_dv, double *d_da) {
+    Chain &c = *static_cast<Chain *>(h);
+    dinverse(c, q, dq, a);
+    copy_out(c, d_dq, d_dv, d_da);
+    return 0;
+}
+
+/* ns per call of each of `repeats` samples of `n_calls` calls; which: 0 aba, 1 rnea, 2 aba
+ * derivatives, 3 rnea derivatives (x is tau or a; pf unused for rnea). */
 int pinc_time(void *h, int which, const double *q, const double *dq, const double *x, const double *pf,
               long n_calls, int repeats, double *ns) {
     Chain &c = *static_cast<Chain *>(h);
@@ -111,8 +167,18 @@ int pinc_time(void *h, int which, const double *q, const double *dq, const doubl
         double t0 = now_ns();
         if (which == 0)
             for (long k = 0; k < n_calls; ++k) sink += forward(c, q, dq, x, pf)[0];
-        else
+        else if (which == 1)
             for (long k = 0; k < n_calls; ++k) sink += inverse(c, q, dq, x)[0];
+        else if (which == 2)
+            for (long k = 0; k < n_calls; ++k) {
+                dforward(c, q, dq, x, pf);
+                sink += c.d2(0, 0);
+            }
+        else
+            for (long k = 0; k < n_calls; ++k) {
+                dinverse(c, q, dq, x);
+                sink += c.d1(0, 0);
+            }
         ns[r] = (now_ns() - t0) / static_cast<double>(n_calls);
     }
     return sink == sink ? 0 : 1;
