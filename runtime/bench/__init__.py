@@ -15,11 +15,17 @@ never fails because the machine is slow), one module per thing measured:
 5. :mod:`.firmware` — the firmware figures (Cortex-M4F under QEMU), when its tools exist;
 6. :mod:`.robots` — forward and inverse dynamics of the URDF robots (UR5, Panda): the generated
    C against a recursive ABA / RNEA in CasADi SX from the manifest's chain (:mod:`.spatial`) and
-   Pinocchio's C++ ``aba`` / ``rnea`` (:mod:`.pinocchio_chain`), and ``derive-all --urdf``.
+   Pinocchio's C++ ``aba`` / ``rnea`` (:mod:`.pinocchio_chain`), and ``derive-all --urdf``; with
+   the issue-19 contenders of :mod:`.peers`: the baked forward and Pinocchio's ``aba`` on CasADi SX
+   (:mod:`.pinocchio_casadi`);
+7. :mod:`.derivatives` — q'' and dq''/d(q, q', tau), dtau/d(q, q', a) of the URDF robots: the generated
+   ``dforward``/``dinverse`` (and baked) against Pinocchio's C++ and SX derivatives;
+8. :mod:`.growth` — SX instruction counts of the forward dynamics on random chains of 2 to 16 joints.
 
 Shared: :mod:`.harness` (run modes, statistics, the C timing harness ``csrc/bench_harness.c``,
 ``clock_gettime``, many calls per sample, ``-O2``; the agreement check), :mod:`.machine`,
-:mod:`.report` (goals and BENCHMARKS.md; the robots' part in :mod:`.report_robots`), :mod:`.cli` (``ftsmc bench``: register/run).
+:mod:`.report` (goals and BENCHMARKS.md; the robots' part in :mod:`.report_robots`, issue 19's in
+:mod:`.report_peers`), :mod:`.cli` (``ftsmc bench``: register/run).
 SymPy is imported only inside the functions that need it (lambdify, the ablations), so
 ``import ftsmc.runtime.bench`` keeps the runtime free of SymPy.
 """

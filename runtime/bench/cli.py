@@ -11,6 +11,8 @@ from .. import scenario as scenario_mod
 from ..build import compiler, generated_dir
 from .campaign import bench_campaign
 from .derive_all import bench_derive
+from .derivatives import bench_derivatives
+from .growth import bench_growth
 from .forward import bench_forward
 from .harness import Modes, not_measured, say
 from .loop import bench_compare, bench_loop
@@ -53,6 +55,7 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
         folders[CTRL_MODEL] = generated_dir()                 # n = 2: the committed generated code
         res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
         rob = bench_robots(modes, pinocchio, work)
+        res.update(bench_derivatives(modes, pinocchio, work), growth=bench_growth(modes, pinocchio, work))
     res["fd_ns"].update(rob["fd_ns"])
     res["derive_s"].update(rob["derive_s"])
     res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]

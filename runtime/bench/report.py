@@ -4,7 +4,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from . import report_robots
+from . import report_peers, report_robots
 from .harness import measured, not_measured
 from .robots import ROBOTS
 
@@ -42,6 +42,7 @@ def goals(res: dict) -> dict:
     goal("derive_n6_s", d["n6"]["median"] if measured(d.get("n6")) else None, GOALS["derive_n6_s"],
          what="derive-all --arm 6:dm (s, < 30)")
     report_robots.goals(res, goal)
+    report_peers.goals(res, goal)
     camp = res.get("campaign", {})
     ok = "runs_per_s" in camp
     goal("campaign_speedup_w2", camp["speedup_w2"] if ok else None, GOALS["campaign_speedup_w2"], "higher",
@@ -175,6 +176,7 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
     if "campaign" in res:
         from .campaign import markdown as campaign_markdown
         L += campaign_markdown(res["campaign"])
+    L += report_peers.section(res)
 
     if fw_section:
         L += [fw_section.rstrip(), ""]

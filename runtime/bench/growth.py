@@ -1,0 +1,101 @@
+"""Group 8 of ``ftsmc bench`` (issue 19): how the forward dynamics grows with the number of joints.
+
+Random serial chains of n joints (URDF text written here: rotated origins, joint axes along x, y
+or z, every fourth joint prismatic, physically consistent random inertias), read by derive-all's
+URDF reader. Per n, the CasADi SX instruction counts of the forward dynamics with the parameters as
+inputs and baked: the composite-rigid-body solve (``crba``: N in O(n^2), an O(n^3) LDL^T), the
+articulated-body recursion (``aba``, O(n)), the form derive-all generates (``ftsmc``: the one with
+fewer instructions) and Pinocchio's ``aba`` on SX (``pinocchio_casadi``, :mod:`.pinocchio_casadi`).
+``exponent``: the slope of log(count) against log(n) between the two largest chains.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..build import BuildError
+from .harness import Modes, not_measured, say
+from .machine import version
+
+SIZES = (2, 4, 8, 12, 16)
+QUICK_SIZES = (4, 8, 16)
+FORMS = ("crba", "aba", "ftsmc")
+
+
+def _inertial(rng) -> str:
+    a, b = rng.uniform(0.01, 0.1, 2)
+    c = rng.uniform(abs(a - b) + 1e-3, a + b)                    # triangle inequality
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    inertia = Q @ np.diag([a, b, c]) @ Q.T
+    com = " ".join(f"{x:.4f}" for x in rng.uniform(-0.1, 0.1, 3))
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    vals = (inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1], inertia[1, 2], inertia[2, 2])
+    return (f'<inertial><origin xyz="{com}"/><mass value="{rng.uniform(0.5, 3):.4f}"/><inertia '
+            + " ".join(f'{k}="{v:.8f}"' for k, v in zip(keys, vals)) + "/></inertial>")
+
+
+def chain_urdf(n: int, rng) -> str:
+    """A random serial chain of ``n`` movable joints (URDF text)."""
+    links = ['<link name="l0"/>'] + [f'<link name="l{k}">{_inertial(rng)}</link>' for k in range(1, n + 1)]
+    joints = []
+    for k in range(1, n + 1):
+        kind = "prismatic" if k % 4 == 2 else "revolute"
+        axis = " ".join(str(int(x)) for x in np.eye(3)[rng.integers(3)])
+        xyz = " ".join(f"{x:.4f}" for x in rng.uniform(-0.3, 0.3, 3))
+        rpy = " ".join(f"{x:.4f}" for x in rng.uniform(-np.pi, np.pi, 3))
+        joints.append(f'<joint name="j{k}" type="{kind}"><parent link="l{k - 1}"/><child link="l{k}"/>'
+                      f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+                      '<limit effort="10" velocity="1" lower="-1" upper="1"/></joint>')
+    return f'<?xml version="1.0"?><robot name="chain{n}">{"".join(links + joints)}</robot>'
+
+
+def counts(robot, work: Path, pin_choice: str) -> dict:
+    """Instruction counts of the forward dynamics of one RobotModel in every form."""
+    from ftsmc.derive.baked import bake, parameter_values
+    from ftsmc.derive.bridge import to_casadi
+    from ftsmc.derive.functions import forward_spec
+    from . import pinocchio_casadi
+    vals = parameter_values(robot)
+    out = {}
+    for form in ("crba", "aba"):
+        spec = forward_spec(robot, form=form)
+        out[form] = int(to_casadi(spec).n_instructions())
+        out[f"{form}_baked"] = int(to_casadi(bake(spec, vals, spec.name + "_baked")).n_instructions())
+    out["ftsmc"], out["ftsmc_baked"] = min(out["crba"], out["aba"]), min(out["crba_baked"], out["aba_baked"])
+    if pin_choice == "off" or version("pin") is None:
+        return out
+    p_arm = [vals[s.name] for s in robot.params]
+    pf = [vals[s.name] for s in robot.friction_params]
+    funcs = pinocchio_casadi.generate(robot.info["chain"], p_arm, robot.info["gravity"], work)
+    n = robot.n
+    out["pinocchio_casadi"] = int(pinocchio_casadi.forward(funcs, n, f"g{n}", None).n_instructions())
+    out["pinocchio_casadi_baked"] = int(pinocchio_casadi.forward(funcs, n, f"g{n}b", None, pf).n_instructions())
+    return out
+
+
+def bench_growth(modes: Modes, pin_choice: str, work: Path) -> dict:
+    """``growth``: {"n": sizes, "counts": {form: [count per n]}, "exponent": {form: slope}} (the
+    Pinocchio columns not_measured with a reason when it cannot be built)."""
+    from ftsmc.derive.robots import from_urdf
+    sizes = QUICK_SIZES if modes.quick else SIZES
+    rng = np.random.default_rng(19)
+    rows, notes = [], {}
+    for n in sizes:
+        path = Path(work) / f"growth-chain{n}.urdf"
+        path.write_text(chain_urdf(n, rng))
+        try:
+            rows.append(counts(from_urdf(path), work, pin_choice))
+        except BuildError as e:                 # Pinocchio on SX could not be built: ours only
+            notes["pinocchio_casadi"] = str(e).splitlines()[0]
+            rows.append(counts(from_urdf(path), work, "off"))
+        say(f"growth n = {n}: " + ", ".join(f"{k} {v}" for k, v in rows[-1].items()))
+    keys = sorted({k for r in rows for k in r})
+    table = {k: [r.get(k) for r in rows] for k in keys}
+    a, b = sizes[-2], sizes[-1]
+    exponent = {k: math.log(v[-1] / v[-2]) / math.log(b / a) for k, v in table.items() if None not in v[-2:]}
+    out = {"n": list(sizes), "counts": table, "exponent": exponent}
+    if notes:
+        out["pinocchio_casadi"] = not_measured(notes["pinocchio_casadi"])
+    return out
