@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..build import BuildError
-from .harness import Modes, not_measured, say
-from .machine import version
+from .harness import Modes, Skip, not_measured, say
+from .peers import cxx_allowed
 
 SIZES = (2, 4, 8, 12, 16)
 QUICK_SIZES = (4, 8, 16)
@@ -51,12 +51,11 @@ def chain_urdf(n: int, rng) -> str:
     return f'<?xml version="1.0"?><robot name="chain{n}">{"".join(links + joints)}</robot>'
 
 
-def counts(robot, work: Path, pin_choice: str) -> dict:
-    """Instruction counts of the forward dynamics of one RobotModel in every form."""
+def counts(robot) -> dict:
+    """Instruction counts of the forward dynamics of one RobotModel in each of derive-all's forms."""
     from ftsmc.derive.baked import bake, parameter_values
     from ftsmc.derive.bridge import to_casadi
     from ftsmc.derive.functions import forward_spec
-    from . import pinocchio_casadi
     vals = parameter_values(robot)
     out = {}
     for form in ("crba", "aba"):
@@ -64,38 +63,47 @@ def counts(robot, work: Path, pin_choice: str) -> dict:
         out[form] = int(to_casadi(spec).n_instructions())
         out[f"{form}_baked"] = int(to_casadi(bake(spec, vals, spec.name + "_baked")).n_instructions())
     out["ftsmc"], out["ftsmc_baked"] = min(out["crba"], out["aba"]), min(out["crba_baked"], out["aba_baked"])
-    if pin_choice == "off" or version("pin") is None:
-        return out
-    p_arm = [vals[s.name] for s in robot.params]
-    pf = [vals[s.name] for s in robot.friction_params]
-    funcs = pinocchio_casadi.generate(robot.info["chain"], p_arm, robot.info["gravity"], work)
-    n = robot.n
-    out["pinocchio_casadi"] = int(pinocchio_casadi.forward(funcs, n, f"g{n}", None).n_instructions())
-    out["pinocchio_casadi_baked"] = int(pinocchio_casadi.forward(funcs, n, f"g{n}b", None, pf).n_instructions())
     return out
 
 
+def pinocchio_counts(robot, work: Path) -> dict:
+    """Instruction counts of Pinocchio's aba on SX (with the friction) for the RobotModel's chain."""
+    from . import pinocchio_casadi
+    vals = {s: robot.defaults[s.name] for s in robot.params + robot.friction_params}
+    p_arm, pf = [vals[s] for s in robot.params], [vals[s] for s in robot.friction_params]
+    funcs = pinocchio_casadi.generate(robot.info["chain"], p_arm, robot.info["gravity"], work)
+    n = robot.n
+    return {"pinocchio_casadi": int(pinocchio_casadi.forward(funcs, n, f"g{n}", None).n_instructions()),
+            "pinocchio_casadi_baked": int(pinocchio_casadi.forward(funcs, n, f"g{n}b", None, pf).n_instructions())}
+
+
 def bench_growth(modes: Modes, pin_choice: str, work: Path) -> dict:
-    """``growth``: {"n": sizes, "counts": {form: [count per n]}, "exponent": {form: slope}} (the
-    Pinocchio columns not_measured with a reason when it cannot be built)."""
+    """``growth``: {"n": sizes, "counts": {form: [count per n]}, "exponent": {form: slope}} (and
+    ``pinocchio_casadi``: not_measured with the reason when Pinocchio on SX is not available)."""
     from ftsmc.derive.robots import from_urdf
     sizes = QUICK_SIZES if modes.quick else SIZES
     rng = np.random.default_rng(19)
-    rows, notes = [], {}
+    rows, skipped = [], None
+    try:
+        cxx_allowed(pin_choice)
+    except Skip as e:
+        skipped = str(e)
     for n in sizes:
         path = Path(work) / f"growth-chain{n}.urdf"
         path.write_text(chain_urdf(n, rng))
-        try:
-            rows.append(counts(from_urdf(path), work, pin_choice))
-        except BuildError as e:                 # Pinocchio on SX could not be built: ours only
-            notes["pinocchio_casadi"] = str(e).splitlines()[0]
-            rows.append(counts(from_urdf(path), work, "off"))
+        robot = from_urdf(path)
+        rows.append(counts(robot))
+        if skipped is None:
+            try:
+                rows[-1].update(pinocchio_counts(robot, work))
+            except (BuildError, OSError) as e:
+                skipped = str(e).splitlines()[0]
         say(f"growth n = {n}: " + ", ".join(f"{k} {v}" for k, v in rows[-1].items()))
     keys = sorted({k for r in rows for k in r})
     table = {k: [r.get(k) for r in rows] for k in keys}
     a, b = sizes[-2], sizes[-1]
     exponent = {k: math.log(v[-1] / v[-2]) / math.log(b / a) for k, v in table.items() if None not in v[-2:]}
     out = {"n": list(sizes), "counts": table, "exponent": exponent}
-    if notes:
-        out["pinocchio_casadi"] = not_measured(notes["pinocchio_casadi"])
+    if skipped is not None:
+        out["pinocchio_casadi"] = not_measured(skipped)
     return out

@@ -39,12 +39,19 @@ def baked_values(robot: str, entry: dict) -> tuple[np.ndarray, np.ndarray]:
     return tuple(np.array([vals[k] for k in ports[port]]) for port in ("p_arm", "p_friction"))
 
 
-def pinocchio_functions(model: dict, p_arm, pin_choice: str, work: Path) -> dict:
-    """Pinocchio's SX functions for the manifest model (Skip with the reason when not available)."""
+def cxx_allowed(pin_choice: str) -> None:
+    """Skip (with the reason) unless ``--pinocchio`` allows its C++ contenders and pin is installed."""
     if pin_choice == "off":
         raise Skip("disabled (--pinocchio off)")
+    if pin_choice == "python":
+        raise Skip("--pinocchio python: Pinocchio on CasADi is built in C++ only")
     if version("pin") is None:
         raise Skip("pin not installed (pip install pin cmeel-eigen)")
+
+
+def pinocchio_functions(model: dict, p_arm, pin_choice: str, work: Path) -> dict:
+    """Pinocchio's SX functions for the manifest model (Skip with the reason when not available)."""
+    cxx_allowed(pin_choice)
     try:
         return pinocchio_casadi.generate(model["chain"], p_arm, model.get("gravity", [0.0, 0.0, -1.0]), work)
     except (BuildError, OSError, RuntimeError) as e:
