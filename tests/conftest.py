@@ -24,26 +24,29 @@ def lambdify_spec(spec: FunctionSpec):
             later.add(s)
     before = [d for d in spec.defs if d[0] not in later]
 
-    def part(out, args, defs=tuple(spec.defs)):
-        cse = (lambda exprs: (list(defs), exprs)) if defs else False
-        if isinstance(out, Solve):
-            fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"], cse=cse)
-            fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"], cse=cse)
-            return lambda *a: np.linalg.solve(np.array(fa(*a), float), np.array(fb(*a), float))
-        f = sp.lambdify(args, out, modules=[_SIG, "numpy"], cse=cse)
-        return lambda *a: np.array(f(*a), float).reshape(out.shape)
+    def part(outs, args, defs=tuple(spec.defs)):
+        """One lambdify of every matrix of ``outs`` (a Solve: its A and b), the intermediates once."""
+        mats = [m for o in outs for m in ((o.A, o.b) if isinstance(o, Solve) else (o,))]
+        f = sp.lambdify(args, mats, modules=[_SIG, "numpy"], cse=(lambda e: (list(defs), e)) if defs else False)
+
+        def value(*a):
+            got, out = iter(np.array(m, float) for m in f(*a)), []
+            for o in outs:
+                out.append(np.linalg.solve(next(got), next(got)) if isinstance(o, Solve) else next(got).reshape(o.shape))
+            return out
+        return value
 
     lets = []
     for syms, out in spec.solves:
-        lets.append(part(out, list(args), before))
+        lets.append(part([out], list(args), before))
         args = args + [list(syms)]
-    parts = [part(out, args) for _, out in spec.outputs]
+    outputs = part([out for _, out in spec.outputs], args)
 
     def call(*a):
         vals = [list(map(float, np.ravel(x))) for x in a] + [[float(v) for _, v in spec.constants]] * len(consts)
         for f in lets:
-            vals.append(list(np.ravel(f(*vals))))
-        return [p(*vals) for p in parts]
+            vals.append(list(np.ravel(f(*vals)[0])))
+        return outputs(*vals)
     return call
 
 
