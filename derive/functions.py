@@ -19,7 +19,7 @@ def _spec(name, doc, inputs, outputs, defs=(), entries=None) -> FunctionSpec:
 
 def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bias", solver: str = "ldl",
                  name: str | None = None, form: str = "fewest") -> FunctionSpec:
-    """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F``.
+    """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F)``.
 
     Planar family: an LDL^T solve (``solver="generic"``: CasADi's) of the symmetric Lagrangian N
     against the bias h = B q' + G expanded per trig term (``coriolis="product"`` multiplies B by q'
