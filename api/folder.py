@@ -116,7 +116,7 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     for note in model.info.get("notes", ()):
         say(f"note: {note}")
     say(f"deriving {model.name} ({model.n} joints) with every controller ...")
-    rendered = derive_cli.render_all([(model, True)], progress=False)
+    rendered = derive_cli.render_all([(model, True)], progress=False, baked=(model.name,))   # + baked dynamics
     keep = (marker or {}).get("overrides", {}) if not overrides else overrides    # a remake keeps the hand-set values
     marker = marker or {"generator": "ftsmc new", "files": {}}
     marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=keep)

@@ -13,30 +13,40 @@ _SIG = {"sig": lambda x, r: np.sign(x) * np.abs(x) ** r}
 
 def lambdify_spec(spec: FunctionSpec):
     """Evaluate a FunctionSpec with SymPy lambdify (NumPy), Solve by numpy.linalg.solve; the
-    spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments."""
-    args = [list(p.symbols) for p in spec.inputs]
+    spec's auxiliary solves are evaluated first, in order, and passed on as extra arguments (with
+    the intermediates that do not use them; the outputs see every intermediate). Baked constants
+    are one more argument, with their values."""
+    consts = [[s for s, _ in spec.constants]] if spec.constants else []
+    args = [list(p.symbols) for p in spec.inputs] + consts
+    later = {s for syms, _ in spec.solves for s in syms}
+    for s, e in spec.defs:
+        if e.free_symbols & later:
+            later.add(s)
+    before = [d for d in spec.defs if d[0] not in later]
 
-    cse = (lambda exprs: (list(spec.defs), exprs)) if spec.defs else False
+    def part(outs, args, defs=tuple(spec.defs)):
+        """One lambdify of every matrix of ``outs`` (a Solve: its A and b), the intermediates once."""
+        mats = [m for o in outs for m in ((o.A, o.b) if isinstance(o, Solve) else (o,))]
+        f = sp.lambdify(args, mats, modules=[_SIG, "numpy"], cse=(lambda e: (list(defs), e)) if defs else False)
 
-    def part(out, args):
-        if isinstance(out, Solve):
-            fa = sp.lambdify(args, out.A, modules=[_SIG, "numpy"], cse=cse)
-            fb = sp.lambdify(args, out.b, modules=[_SIG, "numpy"], cse=cse)
-            return lambda *a: np.linalg.solve(np.array(fa(*a), float), np.array(fb(*a), float))
-        f = sp.lambdify(args, out, modules=[_SIG, "numpy"], cse=cse)
-        return lambda *a: np.array(f(*a), float).reshape(out.shape)
+        def value(*a):
+            got, out = iter(np.array(m, float) for m in f(*a)), []
+            for o in outs:
+                out.append(np.linalg.solve(next(got), next(got)) if isinstance(o, Solve) else next(got).reshape(o.shape))
+            return out
+        return value
 
     lets = []
     for syms, out in spec.solves:
-        lets.append(part(out, list(args)))
+        lets.append(part([out], list(args), before))
         args = args + [list(syms)]
-    parts = [part(out, args) for _, out in spec.outputs]
+    outputs = part([out for _, out in spec.outputs], args)
 
     def call(*a):
-        vals = [list(map(float, np.ravel(x))) for x in a]
+        vals = [list(map(float, np.ravel(x))) for x in a] + [[float(v) for _, v in spec.constants]] * len(consts)
         for f in lets:
-            vals.append(list(np.ravel(f(*vals))))
-        return [p(*vals) for p in parts]
+            vals.append(list(np.ravel(f(*vals)[0])))
+        return outputs(*vals)
     return call
 
 
@@ -72,11 +82,13 @@ def random_inputs(entry: dict, rng: np.random.Generator) -> list[np.ndarray]:
 @pytest.fixture(scope="session")
 def specs():
     """Every FunctionSpec derive-all generates by default, by name."""
-    from ftsmc.derive.cli import default_models
+    from ftsmc.derive.baked import baked_specs
+    from ftsmc.derive.cli import DEFAULT_BAKED, default_models
     from ftsmc.derive.functions import controller_specs, dynamics_specs
     out = {}
     for arm, with_ctrl in default_models():
-        for s in dynamics_specs(arm) + (controller_specs(arm) if with_ctrl else []):
+        baked = baked_specs(arm) if arm.name in DEFAULT_BAKED else []
+        for s in dynamics_specs(arm) + (controller_specs(arm) if with_ctrl else []) + baked:
             out[s.name] = s
     return out
 
