@@ -29,6 +29,24 @@ def default_models() -> list[tuple[RobotModel, bool]]:
     return arms + [(shipped(name), True) for name in DEFAULT_ROBOTS]
 
 
+def shipped_folder(name: str) -> Path:
+    """The shipped robot's folder in the package (robots/<name>: made by ftsmc new; derive-all
+    regenerates its model)."""
+    from importlib import resources
+    return Path(str(resources.files("ftsmc.robots"))) / name
+
+
+def default_targets(out: Path | None = None) -> list[tuple[Path, list[tuple[RobotModel, bool]], set]]:
+    """(folder, models, baked) of the default set: the planar arms into generated/ (or ``out``),
+    each shipped robot, baked too, into its folder (robots/<name>, or ``out``/robots/<name>)."""
+    arms = [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
+    targets = [(out or _generated_dir(), arms, set())]
+    for name in DEFAULT_ROBOTS:
+        targets.append((out / "robots" / name if out else shipped_folder(name), [(shipped(name), True)],
+                        {name} if name in DEFAULT_BAKED else set()))
+    return targets
+
+
 def _generated_dir() -> Path:
     import ftsmc.generated
     return Path(ftsmc.generated.__file__).parent
@@ -251,32 +269,29 @@ def _main(ap, argv) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     from ftsmc.runtime.files import check_writable, out_dir
-    package = args.out is None or Path(args.out).resolve() == _generated_dir().resolve()
+    package_dirs = {_generated_dir().resolve()} | {shipped_folder(n).resolve() for n in DEFAULT_ROBOTS}
+    package = args.out is None or Path(args.out).resolve() in package_dirs
     if package and not args.check and (args.urdf or args.arm):
         asked = " ".join([f"--arm {a}" for a in args.arm or ()] + [f"--urdf {r['path']}" for r in args.urdf or ()])
         raise UsageError(f"{asked} is not the default model set ({' '.join(DEFAULT_ARMS)} and {', '.join(DEFAULT_ROBOTS)}): "
                          "writing it into the package's generated/ would remove the other models' files; "
                          "pass --out DIR (another folder)")
-    out = out_dir(args.out) if args.out is not None else _generated_dir()
-    if not args.check and out.is_dir() and any(out.iterdir()) and not _is_generated(out):
-        raise UsageError(f"--out {out} is not empty and holds no derive-all manifest.json (not written by derive-all); "
-                         "choose an empty or new folder")
-    if not args.check:
-        check_writable(out)
+    out = out_dir(args.out) if args.out is not None else None
     try:
-        arms = default_models() if not args.arm and not args.urdf else []
-        baked = set(DEFAULT_BAKED) if arms else set()
+        arms, baked = [], set()
         for spec in args.arm or ():
             n, pm, ctrl = _parse_arm(spec)
             arms.append((planar_arm(n, point_mass=pm), ctrl))
         for r in args.urdf or ():
             arms.append((from_urdf(r["path"], r["name"], r["tip"], r["lock"]), r["ctrl"]))
             baked |= {arms[-1][0].name} if r["bake"] else set()
-        names = [a.name for a, _ in arms]
+        targets = default_targets(out) if not arms else [(out or _generated_dir(), arms, baked)]
+        every = [m for _, ms, _ in targets for m in ms]
+        names = [a.name for a, _ in every]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise UsageError(f"model name {dup[0]} is given twice (use --name)")
-        validate_scenario(args.scenario, arms)
+        validate_scenario(args.scenario, every)
         for arm, _ in arms[len(arms) - len(args.urdf or ()):] if not args.quiet else ():   # what --urdf files needed
             for note in arm.info.get("notes", ()):
                 print(f"derive-all: note: {arm.name}: {note}", file=sys.stderr)
@@ -284,22 +299,32 @@ def _main(ap, argv) -> int:
         msg = f"missing scenario field {e}" if isinstance(e, KeyError) else str(e)
         print(f"derive-all: error: {msg}", file=sys.stderr)
         return 2
-    files = render_all(arms, progress=not args.quiet, baked=baked)
+    if not args.check:
+        for folder, _, _ in targets:
+            if folder.is_dir() and any(folder.iterdir()) and not _is_generated(folder) and \
+                    not (folder / ".ftsmc-robot").is_file():
+                raise UsageError(f"--out {folder} is not empty and holds no derive-all manifest.json (not written by "
+                                 "derive-all); choose an empty or new folder")
+            check_writable(folder)
+    rendered = [(folder, models, render_all(models, progress=not args.quiet, baked=bk)) for folder, models, bk in targets]
     if args.check:
-        bad = stale(files, out)
-        for rel in bad:
-            print(f"stale: {out / rel}", file=sys.stderr)
+        bad = [folder / rel for folder, _, files in rendered for rel in stale(files, folder)]
+        for path in bad:
+            print(f"stale: {path}", file=sys.stderr)
         if bad:
             print(f"derive-all --check: {len(bad)} stale file(s); run derive-all", file=sys.stderr)
             return 1
-        print(f"derive-all --check: {len(files)} files up to date in {out}")
+        print(f"derive-all --check: {sum(len(f) for _, _, f in rendered)} files up to date in "
+              f"{', '.join(str(folder) for folder, _, _ in rendered)}")
         return 0
-    changed = write(files, out)
-    n_fun = sum(1 for p in files if p.endswith(".casadi"))
-    n_lines = sum(d.count(b"\n") for p, d in files.items() if p.endswith(".c"))
-    print(f"derive-all: {n_fun} functions for {', '.join(a.name for a, _ in arms)} "
-          f"(double and float C, .casadi, manifest) in {out}: {len(files)} files, {n_lines} lines of C, "
-          f"{len(changed)} changed, {time.perf_counter() - t0:.1f} s")
+    for folder, models, files in rendered:
+        changed = write(files, folder)
+        n_fun = sum(1 for p in files if p.endswith(".casadi"))
+        n_lines = sum(d.count(b"\n") for p, d in files.items() if p.endswith(".c"))
+        print(f"derive-all: {n_fun} functions for {', '.join(a.name for a, _ in models)} "
+              f"(double and float C, .casadi, manifest) in {folder}: {len(files)} files, {n_lines} lines of C, "
+              f"{len(changed)} changed")
+    print(f"derive-all: done in {time.perf_counter() - t0:.1f} s")
     return 0
 
 

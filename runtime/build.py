@@ -98,10 +98,36 @@ class Folder:
         return {"root": self.root, "manifest": self.manifest}
 
 
+def robots_dir() -> Path:
+    """The package's shipped robot folders (robots/<name>, each made by ftsmc new)."""
+    return Path(str(resources.files("ftsmc.robots")))
+
+
+def shipped_folders() -> dict[str, Path]:
+    """Shipped robot name -> its folder."""
+    return {p.name: p for p in sorted(robots_dir().iterdir()) if (p / "manifest.json").is_file()}
+
+
 @cache
 def package() -> Folder:
-    """The package's generated/ (the planar arms and the shipped robots)."""
-    return Folder.read(generated_dir())
+    """Every function the package ships, by name: generated/ (the planar arms) and the shipped
+    robots' folders, as one read-only view rooted at generated/ (the robots' file paths are
+    relative to it). A robot itself is runtime.robot's (its own folder)."""
+    root = generated_dir()
+    view = Folder.read(root)
+    man = {**view.manifest, "models": dict(view.manifest["models"]), "functions": dict(view.manifest["functions"])}
+    for name, folder in shipped_folders().items():
+        other = Folder.read(folder).manifest
+        rel = Path(os.path.relpath(folder, root))
+        man["models"].update({m: _moved(e, rel, ("urdf",)) for m, e in other["models"].items()})
+        for fname, entry in other["functions"].items():
+            files = {k: _moved(f, rel, ("path",) if k == "casadi" else ("c", "h")) for k, f in entry["files"].items()}
+            man["functions"][fname] = {**entry, "files": files}
+    return Folder(root, man)
+
+
+def _moved(entry: dict, rel: Path, keys) -> dict:
+    return {k: (str(rel / v) if k in keys and isinstance(v, str) else v) for k, v in entry.items()}
 
 
 def manifest() -> dict:

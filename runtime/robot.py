@@ -3,8 +3,7 @@
 :func:`load` is where every command's ``--robot`` goes (and a scenario's robot):
 
 - a folder made by ``ftsmc new`` (``DIR/manifest.json`` with one model, ``DIR/scenario.toml``);
-- a shipped robot by name (``ur5``, ``panda``: their model in the package's generated/, their
-  scenario in ``runtime/scenarios/<name>.toml``);
+- a shipped robot by name (``ur5``, ``panda``: folders in the package, made by ``ftsmc new`` too);
 - a planar model of the package by name (``arm2pm``, the paper's arm, is the default: scenario
   ``runtime/scenarios/default.toml``).
 
@@ -18,7 +17,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .build import CFunction, Folder, package
+from .build import CFunction, Folder, package, shipped_folders
 
 DEFAULT = "arm2pm"              # the paper's 2-link point-mass arm
 SCENARIO = "scenario.toml"      # a robot folder's scenario (SPEC §11)
@@ -111,7 +110,7 @@ class Robot:
 
     @property
     def is_package(self) -> bool:
-        """The model is in the package's generated/ (planar arms, shipped robots)."""
+        """The model is in the package's generated/ (the planar arms)."""
         return self.root == package().root.absolute()
 
     def __str__(self) -> str:
@@ -123,9 +122,8 @@ def _scenarios():
 
 
 def shipped_names() -> list[str]:
-    """Models of the package that have a default scenario (runtime/scenarios/<name>.toml)."""
-    folder = _scenarios()
-    return sorted(m for m in package().manifest["models"] if (folder / f"{m}.toml").is_file())
+    """The shipped robots (folders in the package)."""
+    return list(shipped_folders())
 
 
 def from_folder(path, option: str = "--robot") -> Robot:
@@ -152,6 +150,8 @@ def load(spec=None, option: str = "--robot") -> Robot:
     path = Path(str(spec))
     if (path / "manifest.json").is_file():
         return from_folder(path, option)
+    if str(spec) in shipped_folders():
+        return from_folder(shipped_folders()[str(spec)], option)
     pkg = package()
     if str(spec) in pkg.manifest["models"]:
         name = str(spec)

@@ -223,3 +223,20 @@ def own_arm(tmp_path_factory):
                         str(tmp / "own.urdf"), "--no-tune"], capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr
     return tmp / "arm", r.stdout
+
+
+@pytest.fixture
+def package_copy(tmp_path, monkeypatch):
+    """A copy of the package's generated/ and robots/ (tmp/generated, tmp/robots) that the runtime
+    reads instead (caches cleared before and after): tests may tamper with it."""
+    import shutil
+    from ftsmc.runtime import build, simulate
+    shutil.copytree(build.generated_dir(), tmp_path / "generated")
+    shutil.copytree(build.robots_dir(), tmp_path / "robots", ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(build, "generated_dir", lambda: tmp_path / "generated")
+    monkeypatch.setattr(build, "robots_dir", lambda: tmp_path / "robots")
+    for f in (build.package, simulate._loop_lib):
+        f.cache_clear()
+    yield tmp_path
+    for f in (build.package, simulate._loop_lib):
+        f.cache_clear()

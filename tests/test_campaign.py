@@ -287,7 +287,7 @@ c = {uniform = [0.05, 0.2]}
 
 
 def test_robot_campaign_rows_equal_simulate_of_the_robot_scenario(tmp_path):
-    """robot = "ur5" starts from runtime/scenarios/ur5.toml; ratio.<link> is that body's plant scale
+    """robot = "ur5" starts from robots/ur5/scenario.toml; ratio.<link> is that body's plant scale
     (x its nominal scale, 1 here); rows = simulate + metrics of the scenario built by overrides."""
     from ftsmc.runtime import scenario
     from ftsmc.runtime.simulate import controller_gains, simulate

@@ -1,4 +1,5 @@
 """derive-all: deterministic output, --check on stale files, one-line errors on bad input."""
+import json
 import os
 import shutil
 import subprocess
@@ -7,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from ftsmc.runtime.build import generated_dir
+from ftsmc.derive import cli as derive_cli
+from ftsmc.runtime.build import generated_dir, shipped_folders
 
 CMD = [sys.executable, "-m", "ftsmc.derive.cli"]
 
@@ -33,7 +35,11 @@ def test_regeneration_is_byte_identical(tmp_path):
     assert run("--out", str(b), "--quiet", env={"PYTHONHASHSEED": "2"}).returncode == 0
     ta, tb = _tree(a), _tree(b)
     assert ta == tb
-    assert ta == _tree(generated_dir())
+    committed = _tree(generated_dir())                 # the planar arms, and each shipped robot's model
+    for name, folder in shipped_folders().items():
+        listed = derive_cli.listed(json.loads((folder / "manifest.json").read_text()))
+        committed.update({f"robots/{name}/{rel}": (folder / rel).read_bytes() for rel in listed})
+    assert ta == committed
 
 
 def test_check_names_tampered_and_extra_files(tmp_path):

@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ftsmc.runtime.build import generated_dir
+from ftsmc.runtime.build import shipped_folders
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio is the reference: pip install 'ftsmc[bench]'")
 
@@ -85,8 +85,8 @@ def compare_derivatives(fns: Functions, model, p_arm, rng, baked=False, trials=4
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_derivatives_match_pinocchio(name):
-    fns = Functions(generated_dir(), name)
-    model = U.pin_model(generated_dir() / fns.info["urdf"], SHIPPED[name])
+    fns = Functions(shipped_folders()[name], name)
+    model = U.pin_model(shipped_folders()[name] / fns.info["urdf"], SHIPPED[name])
     rng = np.random.default_rng(19)
     compare_derivatives(fns, model, fns.defaults("p_arm"), rng)
     compare_derivatives(fns, model, None, rng, baked=True)              # baked at the URDF's values
@@ -97,7 +97,7 @@ def test_shipped_derivatives_match_pinocchio(name):
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_baked_functions_equal_the_unbaked_at_the_baked_values(name):
-    fns = Functions(generated_dir(), name)
+    fns = Functions(shipped_folders()[name], name)
     baked = fns.info["baked"]
     e = fns.manifest["functions"]
     entries = lambda port: next(p for p in e[f"{name}_dynamics_forward"]["inputs"] if p["name"] == port)["entries"]  # noqa: E731
@@ -122,7 +122,7 @@ def test_baked_functions_equal_the_unbaked_at_the_baked_values(name):
 
 def test_dforward_with_friction_matches_finite_differences():
     """Friction Fc tanh(q'/vs) + Fv q' enters d q''/d q'; central differences of the forward dynamics."""
-    fns = Functions(generated_dir(), "panda")
+    fns = Functions(shipped_folders()["panda"], "panda")
     n = fns.info["n"]
     rng = np.random.default_rng(8)
     p = fns.defaults("p_arm")

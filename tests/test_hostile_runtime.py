@@ -412,29 +412,25 @@ def bench_cli(monkeypatch):
     return bench_cli
 
 
-def test_bench_checks_every_generated_file_before_compiling(tmp_path, monkeypatch, capsys, bench_cli):
+def test_bench_checks_every_generated_file_before_compiling(package_copy, monkeypatch, capsys, bench_cli):
     """Row 15: an edited generated source is named in one line before the first compile."""
     from ftsmc.runtime import build, cli
-    copy = tmp_path / "generated"
-    shutil.copytree(build.generated_dir(), copy)
-    monkeypatch.setattr(build, "generated_dir", lambda: copy)
-    build.package.cache_clear()
+    copy = package_copy
     monkeypatch.setattr(build, "build_shared", lambda *a, **k: pytest.fail("compiled before the check"))
-    try:
+    if True:
         man = build.manifest()
         urdfs = [m["urdf"] for m in man["models"].values() if "urdf_sha256" in m]
-        assert bench_cli.check_generated() == 5 * len(man["functions"]) + len(urdfs) and "ur5/ur5.urdf" in urdfs
-        for rel in ("arm2pm/arm2pm_proposed_step.c", "ur5/ur5_dynamics_forward_f32.h", "arm2pm/arm2pm_ndo_init.casadi",
-                    "ur5/ur5.urdf"):
+        assert bench_cli.check_generated() == 5 * len(man["functions"]) + len(urdfs)
+        assert any(u.endswith("ur5/ur5.urdf") for u in urdfs)
+        for rel in ("generated/arm2pm/arm2pm_proposed_step.c", "robots/ur5/ur5/ur5_dynamics_forward_f32.h",
+                    "generated/arm2pm/arm2pm_ndo_init.casadi", "robots/ur5/ur5/ur5.urdf"):
             victim = copy / rel
             good = victim.read_bytes()
             victim.write_bytes(good + (b"<!-- edited -->\n" if rel.endswith(".urdf") else b"/* an appended comment */\n"))
             assert cli.main(["bench", "--quick", "--no-md", "--no-firmware"]) == 2
             err = capsys.readouterr().err
-            assert err.count("\n") == 1 and f"{rel} does not match its sha256 in manifest.json" in err, err
+            assert err.count("\n") == 1 and f"{rel.split('/', 1)[1]} does not match its sha256 in manifest.json" in err, err
             victim.write_bytes(good)
-    finally:
-        build.package.cache_clear()
 
 
 def test_bench_md_follows_the_file_rules(tmp_path, monkeypatch, capsys, bench_cli):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from ftsmc.runtime.build import generated_dir
+from ftsmc.runtime.build import generated_dir, shipped_folders
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio is the reference: pip install 'ftsmc[bench]'")
 
@@ -90,8 +90,8 @@ SHIPPED = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_robots_match_pinocchio(name):
-    gen = Generated(generated_dir(), name)
-    model = pin_model(generated_dir() / gen.info["urdf"], SHIPPED[name])
+    gen = Generated(shipped_folders()[name], name)
+    model = pin_model(shipped_folders()[name] / gen.info["urdf"], SHIPPED[name])
     assert gen.info["joints"] == [model.names[k] for k in range(1, model.njoints)]
     p_default = np.array(gen.port("mass", "p_arm")["defaults"], float)
     np.testing.assert_allclose(p_default, pin_params(model), atol=1e-15)        # defaults = Pinocchio's inertias
@@ -193,7 +193,7 @@ def _christoffel_fd(mass, q, p, eps=1e-6):
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_coriolis_is_christoffel_and_skew(name):
     """B from body Jacobians equals the Christoffel B of finite-differenced N, and N' - 2B is skew."""
-    gen = Generated(generated_dir(), name)
+    gen = Generated(shipped_folders()[name], name)
     mass = lambda q, p: gen("mass", q, p)
     p = np.array(gen.port("mass", "p_arm")["defaults"], float)
     rng = np.random.default_rng(5)

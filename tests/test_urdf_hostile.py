@@ -6,7 +6,6 @@ accepted oddity (dashes, dots, non-ASCII in names, non-unit axes) gives Pinocchi
 """
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -220,26 +219,16 @@ def test_partial_set_guard_holds_for_the_package_folder_by_any_path(tmp_path):
 
 
 # --- row 14: the URDF copy is checked like the C ------------------------------------------------
-def test_tampered_urdf_copy_is_refused(tmp_path, monkeypatch, capsys):
+def test_tampered_urdf_copy_is_refused(package_copy, capsys):
     pytest.importorskip("mujoco")
-    from ftsmc.runtime import simulate
-    copy = tmp_path / "generated"
-    shutil.copytree(build.generated_dir(), copy)
-    monkeypatch.setattr(build, "generated_dir", lambda: copy)
-    for f in (build.package, simulate._loop_lib):
-        f.cache_clear()
-    try:
-        urdf = copy / "ur5" / "ur5.urdf"
-        urdf.write_text(urdf.read_text().replace("</robot>", "<!-- edited --></robot>"))
-        from ftsmc.runtime.cli import main
-        rc = main(["simulate", "--robot", "ur5", "--plant", "mujoco", "--set", "horizon=0.01", "--no-figures",
-                   "--out", str(tmp_path / "o")])
-        err = capsys.readouterr().err
-        assert rc == 2 and not (tmp_path / "o").exists(), err
-        assert "ur5.urdf does not match its sha256 in manifest.json" in err and err.count("\n") == 1, err
-    finally:
-        for f in (build.package, simulate._loop_lib):
-            f.cache_clear()
+    urdf = package_copy / "robots" / "ur5" / "ur5" / "ur5.urdf"
+    urdf.write_text(urdf.read_text().replace("</robot>", "<!-- edited --></robot>"))
+    from ftsmc.runtime.cli import main
+    rc = main(["simulate", "--robot", "ur5", "--plant", "mujoco", "--set", "horizon=0.01", "--no-figures",
+               "--out", str(package_copy / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and not (package_copy / "o").exists(), err
+    assert "ur5.urdf does not match its sha256 in manifest.json" in err and err.count("\n") == 1, err
 
 
 def test_urdf_copy_hash_is_in_the_manifest():
@@ -247,5 +236,5 @@ def test_urdf_copy_hash_is_in_the_manifest():
     for model, entry in man["models"].items():
         if entry["source"] == "urdf":
             import hashlib
-            data = (build.generated_dir() / entry["urdf"]).read_bytes()
+            data = (build.generated_dir() / entry["urdf"]).read_bytes()      # the package view: relative to generated/
             assert entry["urdf_sha256"] == hashlib.sha256(data).hexdigest(), model

@@ -6,10 +6,11 @@ import importlib
 import tempfile
 from pathlib import Path
 
-from .. import files
+from .. import files, robot as robot_mod
 from .. import scenario as scenario_mod
 from ..build import compiler, generated_dir, manifest, verified
 from .campaign import bench_campaign
+from .onboard import bench_onboard
 from .derive_all import bench_derive
 from .derivatives import bench_derivatives
 from .growth import bench_growth
@@ -66,9 +67,10 @@ def check_generated() -> int:
 
 
 def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True, scenario=None,
-            overrides=()) -> tuple[dict, str | None]:
+            overrides=(), robots=()) -> tuple[dict, str | None]:
     """Every figure (the ``--json`` document) and the firmware Markdown section, if measured.
-    ``scenario``/``overrides`` change the scenario of the controller-step and closed-loop groups."""
+    ``scenario``/``overrides`` change the scenario of the controller-step and closed-loop groups;
+    ``robots`` (folders made by ftsmc new) join the shipped ones in the robot groups."""
     modes = Modes(quick)
     compiler()
     check_generated()
@@ -79,8 +81,8 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
         res["derive_s"], res["code_size"], folders = bench_derive(modes, work)
         folders[CTRL_MODEL] = generated_dir()                 # n = 2: the committed generated code
         res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
-        rob = bench_robots(modes, pinocchio, work)
-        res.update(bench_derivatives(modes, pinocchio, work), growth=bench_growth(modes, pinocchio, work))
+        rob = bench_robots(modes, pinocchio, work, robots)
+        res.update(bench_derivatives(modes, pinocchio, work, robots), growth=bench_growth(modes, pinocchio, work))
     res["fd_ns"].update(rob["fd_ns"])
     res["derive_s"].update(rob["derive_s"])
     res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]
@@ -88,6 +90,8 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
     res["loop_s"], res["loop_check"] = bench_loop(modes, scen)
     res["compare_s"] = bench_compare(modes, scen)
     res["campaign"] = bench_campaign(modes)
+    with tempfile.TemporaryDirectory(prefix="ftsmc-bench-new-") as tmp:
+        res["onboard"] = bench_onboard(modes, Path(tmp))
     res["firmware"], fw_section = bench_firmware(modes, firmware)
     res["goals"] = goals(res)
     return res, fw_section
@@ -106,6 +110,8 @@ def register(subparsers) -> None:
     p.add_argument("--pinocchio", choices=("auto", "cxx", "python", "off"), default="auto",
                    help="Pinocchio contender: C++ harness (auto falls back to the Python binding), Python, off")
     p.add_argument("--no-firmware", action="store_true", help="skip the firmware figures")
+    p.add_argument("--robot", action="append", default=[], metavar="DIR",
+                   help="also measure this robot folder (made by ftsmc new) in the robot groups (repeatable)")
     p.add_argument("--scenario", type=Path, default=None,
                    help="TOML file merged over the default (SPEC §5) for the step and closed-loop groups")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -140,7 +146,9 @@ def check_md(path: Path, force: bool) -> None:
 def run(args) -> int:
     if not args.no_md:
         check_md(args.md, args.force)
-    res, fw_section = run_all(args.quick, args.pinocchio, not args.no_firmware, args.scenario, args.set)
+    for spec in args.robot:                                 # before anything is measured
+        robot_mod.load(spec)
+    res, fw_section = run_all(args.quick, args.pinocchio, not args.no_firmware, args.scenario, args.set, args.robot)
     if not args.no_md:
         text = markdown(res, fw_section, old_firmware_section(args.md))
         files.write_atomic(args.md, text)

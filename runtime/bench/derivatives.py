@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..build import BuildError, generated_dir, manifest
+from ..build import BuildError
 from .harness import CHECK_TOL, Modes, Skip, TimedC, codegen_c, interleaved, not_measured, say
 from .peers import baked_values, pinocchio_functions
-from .robots import ROBOTS, _pinocchio, agreement, friction_index, model_entry
+from .robot_functions import entry_of, key, model_entry, names, robot_of, source_of
+from .robots import _pinocchio, agreement, friction_index
 from . import pinocchio_casadi
 
 KINDS = {"dfd": "dforward", "did": "dinverse"}
@@ -61,21 +62,21 @@ def contenders(robot: str, pin_choice: str, work: Path) -> tuple[dict, dict, dic
     """Per kind (dfd, did): {name: contender}, {name: not_measured figure}, {name: SX instructions}."""
     model = model_entry(robot)
     chain, gravity, n = model["chain"], model.get("gravity", [0.0, 0.0, -1.0]), len(model["chain"])
-    fe = manifest()["functions"][f"{robot}_dynamics_forward"]
+    fe = entry_of(robot, "dynamics_forward")
+    name = robot_of(robot).name
     fidx = friction_index(fe, chain)
     p, pf = baked_values(robot, fe)
     sizes = {"dfd": [n] + [n * n] * 3, "did": [n * n] * 3}
     params = {"dfd": [p, pf], "did": [p]}
     got, skipped, ops = ({k: {} for k in KINDS} for _ in range(3))
     for kind, which in KINDS.items():
-        for name, symbol, extra in (("ftsmc", f"{robot}_dynamics_{which}", params[kind]),
-                                    ("ftsmc_baked", f"{robot}_baked_{which}", [])):
-            e = manifest()["functions"].get(symbol)
+        for label, suffix, extra in (("ftsmc", f"dynamics_{which}", params[kind]), ("ftsmc_baked", f"baked_{which}", [])):
+            e = entry_of(robot, suffix)
             if e is None:
-                skipped[kind][name] = not_measured(f"no {symbol} in generated/manifest.json")
+                skipped[kind][label] = not_measured(f"no {name}_{suffix} in its manifest")
                 continue
-            got[kind][name] = _C(TimedC(generated_dir() / e["files"]["double"]["c"], symbol, sizes[kind]), extra)
-            ops[kind][name] = e["n_instructions"]
+            got[kind][label] = _C(TimedC(source_of(robot, e), f"{name}_{suffix}", sizes[kind]), extra)
+            ops[kind][label] = e["n_instructions"]
         try:
             got[kind]["pinocchio_cxx"] = _Pin(_pinocchio(chain, gravity, p, fidx, pin_choice), which, pf)
         except (Skip, BuildError, OSError, ValueError) as e:
@@ -118,16 +119,17 @@ def bench_robot_derivatives(modes: Modes, robot: str, pin_choice: str, work: Pat
     return figs, errs, ops
 
 
-def bench_derivatives(modes: Modes, pin_choice: str, work: Path) -> dict:
-    """``dfd_ns``, ``did_ns``, ``dfd_check`` and ``dfd_ops`` per robot (not_measured with a reason
-    when a robot or a contender is not available)."""
+def bench_derivatives(modes: Modes, pin_choice: str, work: Path, robots=()) -> dict:
+    """``dfd_ns``, ``did_ns``, ``dfd_check`` and ``dfd_ops`` per robot (the shipped ones and
+    ``robots``; not_measured with a reason when a robot or a contender is not available)."""
     res = {"dfd_ns": {}, "did_ns": {}, "dfd_check": {}, "dfd_ops": {}}
-    for robot in ROBOTS:
+    for robot in names(robots):
         try:
             figs, errs, ops = bench_robot_derivatives(modes, robot, pin_choice, work)
         except (Skip, BuildError, OSError, ValueError, RuntimeError, KeyError) as e:
             why = not_measured(str(e).splitlines()[0])
             figs, errs, ops = {k: {"ftsmc": why} for k in KINDS}, {}, {}
-        res["dfd_ns"][robot], res["did_ns"][robot] = figs["dfd"], figs["did"]
-        res["dfd_check"][robot], res["dfd_ops"][robot] = errs, ops
+        k = key(robot)
+        res["dfd_ns"][k], res["did_ns"][k] = figs["dfd"], figs["did"]
+        res["dfd_check"][k], res["dfd_ops"][k] = errs, ops
     return res

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..build import BuildError, generated_dir, manifest
+from ..build import BuildError
 from .harness import Skip, TimedC, codegen_c, not_measured
 from .machine import version
+from .robot_functions import entry_of, model_entry, robot_of, source_of
 from . import pinocchio_casadi
 
 
@@ -32,9 +33,9 @@ class Peers:
 
 def baked_values(robot: str, entry: dict) -> tuple[np.ndarray, np.ndarray]:
     """(p_arm, p_friction) the default set baked into ``<robot>_baked_*``, in ``entry``'s entry order."""
-    vals = manifest()["models"][robot].get("baked")
+    vals = model_entry(robot).get("baked")
     if vals is None:
-        raise Skip(f"{robot} has no baked functions in generated/manifest.json")
+        raise Skip(f"{robot} has no baked functions in its manifest")
     ports = {p["name"]: p["entries"] for p in entry["inputs"]}
     return tuple(np.array([vals[k] for k in ports[port]]) for port in ("p_arm", "p_friction"))
 
@@ -65,13 +66,16 @@ def _compiled(f, work: Path, n_out: list[int]) -> TimedC:
 def forward_peers(robot: str, fe: dict, fidx, p_arm, pin_choice: str, work: Path) -> Peers:
     """The issue-19 forward contenders of ``robot`` (``fe``: its forward entry, ``fidx``: friction
     order, ``p_arm``: the inertias of Pinocchio's model when nothing is baked)."""
-    model = manifest()["models"][robot]
+    model = model_entry(robot)
     n = len(model["chain"])
+    name = robot_of(robot).name
     out = Peers()
     try:
         out.values = baked_values(robot, fe)
-        be = manifest()["functions"][f"{robot}_baked_forward"]
-        out.baked["ftsmc_baked"] = TimedC(generated_dir() / be["files"]["double"]["c"], be["files"]["double"]["symbol"], [n])
+        be = entry_of(robot, "baked_forward")
+        if be is None:
+            raise KeyError(f"{name}_baked_forward")
+        out.baked["ftsmc_baked"] = TimedC(source_of(robot, be), be["files"]["double"]["symbol"], [n])
         out.ops["ftsmc_baked"] = be["n_instructions"]
     except (Skip, KeyError) as e:
         out.skipped["ftsmc_baked"] = not_measured(str(e) if isinstance(e, Skip) else f"no {e} in the manifest")

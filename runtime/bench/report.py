@@ -4,13 +4,14 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from . import report_peers, report_robots
+from . import onboard, report_peers, report_robots
 from .harness import measured, not_measured
 from .robots import ROBOTS
 
 GOALS = {"fd_n2_vs_recursive": 1.0, "fd_n6_vs_recursive": 1.2, "fd_vs_pinocchio": 10.0,
          "loop_c_vs_numpy": 200.0, "derive_default_s": 10.0, "derive_n6_s": 30.0,
-         "campaign_speedup_w2": 1.8, "campaign_overhead": 0.05, "campaign_montecarlo_1000_s": 30.0}
+         "campaign_speedup_w2": 1.8, "campaign_overhead": 0.05, "campaign_montecarlo_1000_s": 30.0,
+         "new_7_joint_arm_s": onboard.GOAL_S}
 
 
 def median_ratio(a, b) -> float | None:
@@ -51,6 +52,8 @@ def goals(res: dict) -> dict:
          what="campaign, 1 worker vs in-process loop (overhead, <= 0.05)")
     goal("campaign_montecarlo_1000_s", camp["montecarlo_1000_s"] if ok else None,
          GOALS["campaign_montecarlo_1000_s"], what="montecarlo, 1000 samples of one controller (s, < 30)")
+    goal("new_7_joint_arm_s", onboard.goal_value(res), GOALS["new_7_joint_arm_s"],
+         what="ftsmc new of a 7-joint arm, tuning included (s, < 300)")
     return out
 
 
@@ -177,6 +180,7 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
         from .campaign import markdown as campaign_markdown
         L += campaign_markdown(res["campaign"])
     L += report_peers.section(res)
+    L += onboard.section(res)
 
     if fw_section:
         L += [fw_section.rstrip(), ""]

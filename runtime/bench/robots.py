@@ -21,31 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..build import BuildError, generated_dir, manifest, model_urdf
+from ..build import BuildError
 from .derive_all import derive_cmd
 from .harness import CHECK_TOL, Modes, Skip, TimedC, codegen_c, interleaved, max_rel_err, not_measured, say, stats
 from .machine import version
 from .peers import forward_peers
+from .robot_functions import ROBOTS, dynamics_entry, key, model_entry, names, robot_of, source_of, urdf_path  # noqa: F401
 from . import spatial
-
-ROBOTS = ("ur5", "panda")
 CONTROLLERS_FLAG = ["--controllers"]        # derive-all: every controller for the --urdf model
-
-
-def model_entry(robot: str) -> dict:
-    """The manifest's entry of a URDF model (chain, gravity, urdf); Skip when absent."""
-    model = manifest().get("models", {}).get(robot)
-    if not model or "chain" not in model:
-        raise Skip(f"{robot} is not in generated/manifest.json with a chain (issue 9)")
-    return model
-
-
-def dynamics_entry(robot: str, kind: str) -> dict:
-    """The manifest entry of ``robot``'s dynamics function of ``kind`` (forward, inverse, ...)."""
-    for name, e in manifest()["functions"].items():
-        if e.get("model") == robot and e.get("block") == "dynamics" and e.get("kind") == kind:
-            return e
-    raise Skip(f"no {kind} dynamics of {robot} in generated/manifest.json")
 
 
 def _port(entry: dict, name: str) -> dict:
@@ -61,14 +44,6 @@ def friction_index(entry: dict, chain: list[dict]) -> list[int]:
     if missing:
         raise Skip(f"p_friction entries {missing} not found")
     return [names.index(w) for w in want]
-
-
-def urdf_path(robot: str) -> Path:
-    """The shipped URDF copy of ``robot`` in generated/, checked against the manifest's sha256."""
-    try:
-        return model_urdf(robot)
-    except BuildError as e:
-        raise Skip(str(e)) from None
 
 
 def defaults(entry: dict, port: str) -> np.ndarray:
@@ -133,8 +108,8 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
     t_in[3] = p_arm                                               # timing: the URDF's own inertias
     ops = {"fd": {"ftsmc": fe.get("n_instructions")}, "id": {"ftsmc": ie.get("n_instructions")}}
 
-    ours_f = TimedC(generated_dir() / fe["files"]["double"]["c"], fe["files"]["double"]["symbol"], [n])
-    ours_i = TimedC(generated_dir() / ie["files"]["double"]["c"], ie["files"]["double"]["symbol"], [n])
+    ours_f = TimedC(source_of(robot, fe), fe["files"]["double"]["symbol"], [n])
+    ours_i = TimedC(source_of(robot, ie), ie["files"]["double"]["symbol"], [n])
     f_aba = spatial.aba(chain, gravity, f"bench_{robot}_aba", fidx)
     f_rnea = spatial.rnea(chain, gravity, f"bench_{robot}_rnea")
     ops["fd"]["casadi_recursive"], ops["id"]["casadi_recursive"] = int(f_aba.n_instructions()), int(f_rnea.n_instructions())
@@ -225,11 +200,13 @@ def bench_derive_robot(modes: Modes, robot: str, work: Path) -> dict:
     return stats(samples)
 
 
-def bench_robots(modes: Modes, pin_choice: str, work: Path) -> dict:
-    """fd_ns, id_ns, robot_check, robot_ops and derive_s entries per robot (not_measured with a
-    reason when a robot or a contender is not available)."""
+def bench_robots(modes: Modes, pin_choice: str, work: Path, robots=()) -> dict:
+    """fd_ns, id_ns, robot_check, robot_ops and derive_s entries per robot (the shipped ones and
+    ``robots``, folders made by ftsmc new; not_measured with a reason when a robot or a contender
+    is not available)."""
     res = {"fd_ns": {}, "id_ns": {}, "robot_check": {}, "robot_ops": {}, "derive_s": {}}
-    for robot in ROBOTS:
+    for spec in names(robots):
+        robot = spec
         try:
             fd, idn, chk, ops = bench_robot(modes, robot, pin_choice, work)
         except (Skip, BuildError, OSError, ValueError, RuntimeError) as e:
@@ -237,10 +214,11 @@ def bench_robots(modes: Modes, pin_choice: str, work: Path) -> dict:
             fd = {k: why for k in ("ftsmc", "casadi_recursive", "pinocchio_cxx")}
             idn = {k: why for k in ("ftsmc", "casadi_recursive", "pinocchio_cxx")}
             chk, ops = {}, {}
-        res["fd_ns"][robot], res["id_ns"][robot] = fd, idn
-        res["robot_check"][robot], res["robot_ops"][robot] = chk, ops
+        k = key(robot)
+        res["fd_ns"][k], res["id_ns"][k] = fd, idn
+        res["robot_check"][k], res["robot_ops"][k] = chk, ops
         try:
-            res["derive_s"][robot] = bench_derive_robot(modes, robot, work)
+            res["derive_s"][k] = bench_derive_robot(modes, robot, work)
         except (Skip, OSError, RuntimeError) as e:
-            res["derive_s"][robot] = not_measured(str(e).splitlines()[0])
+            res["derive_s"][k] = not_measured(str(e).splitlines()[0])
     return res
