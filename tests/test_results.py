@@ -13,6 +13,7 @@ verdicts are what an independent reading of the committed rows gives.
   law must not pass);
 - numbers RESULTS.md quotes in its text, recomputed.
 """
+import hashlib
 import json
 import math
 import re
@@ -62,7 +63,8 @@ def test_rows_cover_the_campaign(committed):
     assert len(rows) == camp.n_runs * len(camp.controllers)
     for c in camp.controllers:
         assert sorted(rows[rows.controller == c].run) == list(range(camp.n_runs))
-    assert json.loads((folder / "campaign.json").read_text())["fingerprint"] == camp.fingerprint()
+    marker = json.loads((folder / execute.MARKER).read_text())            # the campaign that wrote the rows
+    assert marker["fingerprint"] == hashlib.sha256(camp.fingerprint().encode()).hexdigest()
 
 
 def test_summary_and_claims_recomputed_from_the_rows(committed):

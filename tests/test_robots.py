@@ -125,3 +125,38 @@ def test_cli_compare_robot_tables_per_index_and_norm_figure(tmp_path):
     assert "| controller | 1 | 2 | 3 | 4 | 5 | 6 | max |" in md and all(j in md for j in joints)
     assert (tmp_path / "fig19_compare_norms.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "plant.json").read_text())["engine"] == "generated"
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_shipped_robots_are_folders_made_by_ftsmc_new(robot):
+    """robots/<name>: the marker of ftsmc new, the hand-set values it was made with, and its
+    scenario.toml exactly what the folder code renders from them and the tuning records."""
+    from ftsmc import folder as folder_mod
+    from ftsmc.runtime import robot as robot_mod
+    rb = robot_mod.load(robot)
+    marker = folder_mod.read_marker(rb.root)
+    assert marker["generator"] == "ftsmc new" and marker["name"] == robot
+    import tomllib
+    hand = tomllib.loads((rb.root.parent / f"{robot}.hand-set.toml").read_text())
+    assert marker["overrides"] == hand
+    tuned = {c: r for c in folder_mod.tuned_ids(rb.root) if (r := folder_mod._record(rb.root, c))}
+    assert "proposed" in tuned
+    assert (rb.root / "scenario.toml").read_text() == folder_mod.scenario_text(rb, marker, tuned)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_tuned_proposed_law_settles_every_case_no_slower_than_the_hand_set_gains(robot):
+    """Issue 16's goal, recomputed: the shipped scenario's (tuned) proposed gains against the
+    hand-set ones they started from (issue 10's hand tuning), case by case over the full horizon,
+    within 80 % of every torque limit; both equal the tuning record."""
+    import tomllib
+    from ftsmc.runtime import robot as robot_mod, tune
+    rb = robot_mod.load(robot)
+    scen = scenario.load(robot=rb)
+    hand = tomllib.loads((rb.root.parent / f"{robot}.hand-set.toml").read_text())["gains"]
+    tuned, start = tune.evaluate(scen, "proposed", {}), tune.evaluate(scen, "proposed", hand)
+    rec = json.loads((rb.root / "tuning" / "proposed.json").read_text())
+    np.testing.assert_allclose(tuned["per_case"], rec["check"]["per_case"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(start["per_case"], rec["start"]["per_case"], rtol=0, atol=1e-9)
+    assert tune.feasible(tuned) and len(tuned["per_case"]) == 5
+    assert all(t <= s for t, s in zip(tuned["per_case"], start["per_case"])), (tuned["per_case"], start["per_case"])
