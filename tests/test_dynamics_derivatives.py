@@ -149,20 +149,7 @@ def chain_baked(tmp_path_factory):
     """The written chain of test_urdf (rotated origins, non-principal axes, prismatic and continuous
     joints, a fixed side branch with a locked joint), generated with --bake, and its Pinocchio twin."""
     tmp = tmp_path_factory.mktemp("chain19")
-    rng = np.random.default_rng(3)
-    text = U.random_chain_urdf(rng)
-    (tmp / "rand.urdf").write_text(text)
-    r = U.derive("--urdf", str(tmp / "rand.urdf"), "--name", "rand", "--tip", "tip", "--lock", "off=0.3", "--bake",
-                 "--out", str(tmp / "g"))
-    assert r.returncode == 0, r.stderr
-    twin = text.replace('type="continuous"', 'type="revolute"').replace(
-        '</joint><joint name="j4"', '<limit effort="50" velocity="2" lower="-3" upper="3"/></joint><joint name="j4"')
-    (tmp / "twin.urdf").write_text(twin)
-    full = pin.buildModelFromUrdf(str(tmp / "twin.urdf"))
-    qlock = pin.neutral(full)
-    qlock[full.joints[full.getJointId("off")].idx_q] = 0.3
-    model = pin.buildReducedModel(full, [full.getJointId("off")], qlock)
-    model.gravity.linear[:] = [0, 0, -9.81]
+    model = U.derived_chain(tmp, "--bake")
     return Functions(tmp / "g", "rand"), model, tmp
 
 

@@ -147,10 +147,17 @@ def chain_case(tmp_path_factory):
     """One random chain, its generated functions and the Pinocchio model (continuous joint as revolute
     for Pinocchio, which represents it by cos/sin)."""
     tmp = tmp_path_factory.mktemp("chain")
+    model = derived_chain(tmp)
+    return Generated(tmp / "g", "rand"), model
+
+
+def derived_chain(tmp: Path, *flags):
+    """random_chain_urdf(seed 3) derived into tmp/g (model rand, joint off locked at 0.3, ``flags``
+    added to derive-all) and its Pinocchio twin (the continuous joint as a revolute one)."""
     rng = np.random.default_rng(3)
     text = random_chain_urdf(rng)
     (tmp / "rand.urdf").write_text(text)
-    r = derive("--urdf", str(tmp / "rand.urdf"), "--name", "rand", "--tip", "tip", "--lock", "off=0.3",
+    r = derive("--urdf", str(tmp / "rand.urdf"), "--name", "rand", "--tip", "tip", "--lock", "off=0.3", *flags,
                "--out", str(tmp / "g"))
     assert r.returncode == 0, r.stderr
     twin = text.replace('type="continuous"', 'type="revolute"').replace(
@@ -161,7 +168,7 @@ def chain_case(tmp_path_factory):
     qlock[full.joints[full.getJointId("off")].idx_q] = 0.3
     model = pin.buildReducedModel(full, [full.getJointId("off")], qlock)
     model.gravity.linear[:] = [0, 0, -9.81]
-    return Generated(tmp / "g", "rand"), model
+    return model
 
 
 def test_written_chain_matches_pinocchio(chain_case):

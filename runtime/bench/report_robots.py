@@ -83,7 +83,8 @@ def section(res: dict) -> list[str]:
     fd, idn, d = res.get("fd_ns", {}), res.get("id_ns", {}), res.get("derive_s", {})
     chk, ops, g = res.get("robot_check", {}), res.get("robot_ops", {}), res.get("goals", {})
     L = ["## 5. Robots from URDF (issue 9): dynamics ns per call", "",
-         "The shipped UR5 and Franka Panda (7 arm joints, fingers locked) of `generated/`. Contenders: "
+         "The shipped UR5 and Franka Panda (7 arm joints, fingers locked; robot folders `robots/<name>`) and any "
+         "folder given with `--robot DIR`. Contenders: "
          "**ftsmc generated** (`<robot>_dynamics_forward` / `_inverse`); a recursive ABA / RNEA written in "
          "CasADi SX from the manifest's kinematic chain (`runtime/bench/spatial.py`, Featherstone's spatial "
          "algebra, same codegen options, `-O2`); Pinocchio's C++ `aba` / `rnea` on the same chain and "
@@ -99,7 +100,8 @@ def section(res: dict) -> list[str]:
          "| robot | dynamics | ftsmc (ns) | CasADi recursive (ns) | Pinocchio C++ (ns) | ftsmc / recursive | "
          "Pinocchio / ftsmc | CasADi instructions ftsmc / recursive | check |",
          "|---|---|---:|---:|---:|---:|---:|---:|---|"]
-    for r in ROBOTS:
+    robots = list(ROBOTS) + [k for k in chk if k not in ROBOTS]        # with the folders of --robot DIR
+    for r in robots:
         for kind, figs, label in (("fd", fd.get(r, {}), "forward (ABA)"), ("id", idn.get(r, {}), "inverse (RNEA)")):
             ours, rec, pin = figs.get("ftsmc"), figs.get("casadi_recursive"), figs.get("pinocchio_cxx")
             q1, q2 = _ratio(ours, rec), _ratio(pin, ours)
@@ -110,7 +112,7 @@ def section(res: dict) -> list[str]:
     L += ["", "`derive-all --urdf FILE --name ROBOT` with every controller, into a temporary folder "
           "(wall time of the process, s): " + "; ".join(
               f"{r} {d[r]['median']:.1f} ({d[r]['min']:.1f}–{d[r]['max']:.1f})" if measured(d.get(r))
-              else f"{r} {_fmt(d.get(r))}" for r in ROBOTS) + ".", ""]
+              else f"{r} {_fmt(d.get(r))}" for r in robots) + ".", ""]
     missed = [s for k, v in g.items() if k in _robot_goal_keys() and v["met"] is False
               for s in [_why(res, k, v)] if s]
     if missed:
