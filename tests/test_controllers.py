@@ -85,9 +85,13 @@ def test_observer_uses_nominal_forward_dynamics_of_the_applied_torque():
         np.testing.assert_allclose(f0_step, f0, rtol=1e-7, atol=1e-7)
 
 
+def _entries(entry, port):
+    return next(p for p in entry["inputs"] if p["name"] == port)["entries"]
+
+
 def _values(cid, entry):
     vals = scenario.load().controller_values(cid)
-    return np.array([vals[n] for n in entry["inputs"][6]["entries"]])
+    return np.array([vals[n] for n in _entries(entry, "p")])
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -109,11 +113,11 @@ def test_step_finite_at_zero_errors(cid, precision):
 def test_aftdo_k3_kept_above_k3_min():
     entry = manifest()["functions"]["arm2pm_proposed_step"]
     p = _values("proposed", entry)
-    names = entry["inputs"][6]["entries"]
+    names = _entries(entry, "p")
     p[names.index("k3")] = 1.0
     step, init = CFunction("arm2pm_proposed_step"), CFunction("arm2pm_proposed_init")
     x = init([0, 0], [0, 0], p)[0]
-    xn = entry["inputs"][5]["entries"]
+    xn = _entries(entry, "x")
     x[xn.index("uf_1")] = 50.0                      # large |u_eq| pushes delta < 0: k3 grows
     x[xn.index("k3_2")] = 1.0
     x[xn.index("uf_2")] = 0.0                       # delta > 0 on joint 2: k3 shrinks, clamped
