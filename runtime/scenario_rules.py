@@ -21,7 +21,7 @@ MIN_CONDITIONING = 0.05       # sigma_min / sigma_max of the tip Jacobian, at q_
 AMPLITUDE = 0.4               # rad (revolute) or share of the range / pi (prismatic): the reference's target
 FREQS = (1.0, 0.8, 1.2, 0.9, 1.3, 1.5, 1.1, 0.7, 1.4, 0.6, 1.6, 0.75, 1.25, 0.85, 1.35, 0.95)   # rad/s, distinct
 PLANT_SCALES = (1.1, 1.15, 0.9, 1.2, 0.85, 1.3, 1.05, 0.95)   # true/nominal per body, in 0.85-1.3
-ACCEL = 1.5                   # N m per kg m^2: friction and disturbance change q'' by about 1-2 rad/s^2
+ACCEL = 1.5                   # N m per kg m^2 of effective inertia: friction and disturbance change q'' by about 1-2 rad/s^2
 CASE_ERRORS = (0.2, 0.1, 0.15, 0.05, 0.2)     # rad per joint (prismatic: the same share of the range / pi)
 CASE_SIGNS = (lambda j: 1, lambda j: (-1) ** j, lambda j: -1, lambda j: (1, -1, -1, 1)[j % 4], lambda j: (-1) ** (j // 2))
 CASE_SPEEDS = (0.0, 0.1, -0.1, 0.15, 0.0)     # q'(0), rad/s (alternating sign over the joints for cases 2, 4)
@@ -43,7 +43,7 @@ class Choices:
     cases: list = field(default_factory=list)
     scale: dict = field(default_factory=dict)
     accel: np.ndarray = None
-    inertia: np.ndarray = None
+    inertia: np.ndarray = None               # effective inertia per joint at q_c (see effective_inertia)
     tau_max: list = field(default_factory=list)
     why: dict = field(default_factory=dict)
     conditioning: tuple = (0.0, 0.0)          # at q_c, worst along the reference
@@ -132,7 +132,7 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     out = Choices(robot, q_c, amp, freq, why=why, notes=notes, conditioning=(c0, worst))
     out.tau_max = _efforts(robot, tau_max)
     p_nom = np.array([robot.defaults[e] for e in robot.entries("dynamics_mass", "p_arm")])
-    out.inertia = np.diag(np.asarray(robot.casadi("dynamics_mass")(q_c, p_nom).full(), float)).copy()
+    out.inertia = effective_inertia(np.asarray(robot.casadi("dynamics_mass")(q_c, p_nom).full(), float))
     out.accel = ACCEL * out.inertia
     out.scale = {b: PLANT_SCALES[k % len(PLANT_SCALES)] for k, b in enumerate(robot.bodies())}
     dq_ref0 = amp * freq
@@ -145,6 +145,15 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
                     f"(prismatic: the same share of the range / pi), signs varied; qd'(0) = w A = "
                     f"{_fmt_list(dq_ref0)}")
     return out
+
+
+def effective_inertia(N0: np.ndarray) -> np.ndarray:
+    """Per joint i, 1 / max_k |N0^-1|_ki: a torque of d_i per rad/s^2 at joint i changes no joint's q''
+    by more than 1 rad/s^2. For a decoupled arm d_i = N0_ii; it is never more than N0_ii, and far
+    less where joints are coupled (two coaxial joints, a light wrist on a heavy arm), where sizing by
+    diag N0 alone would make a friction reversal of a heavy joint a jump of tens of rad/s^2 in a
+    light one's q''."""
+    return 1.0 / np.max(np.abs(np.linalg.inv(N0)), axis=0)
 
 
 def _fmt(v) -> str:
@@ -237,10 +246,11 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
             "factor in [<section>.scale] (a density change: same centre of mass, physically consistent).",
             "[nominal]: what the controller knows, the URDF as it is.").set("g", 9.81)
     d.table("plant", "The true plant: every body scaled by a stated factor in 0.85-1.3. Friction and",
-            f"disturbance sized by each joint's inertia, diag N0(q_c) = {_fmt_list(ch.inertia)} kg m^2 (kg for",
-            f"prismatic joints), times {ACCEL} N m per kg m^2: each changes q'' by about 1-2 rad/s^2.")
+            f"disturbance sized by each joint's effective inertia at q_c, d_i = 1 / max_k |N0(q_c)^-1|_ki =",
+            f"{_fmt_list(ch.inertia)} kg m^2 (kg for prismatic joints; diag N0 where joints do not couple),",
+            f"times {ACCEL} N m per kg m^2: each changes no joint's q'' by more than {ACCEL} rad/s^2.")
     d.set("g", 9.81).set("Fc", list(a), "Coulomb, N m (N)").set("vs", 0.05, "rad/s")
-    d.set("Fv", list(a / ACCEL), "viscous, N m s/rad: diag N0 per rad/s")
+    d.set("Fv", list(a / ACCEL), "viscous, N m s/rad: d_i per rad/s")
     d.table("plant.scale")
     for b, f in ch.scale.items():
         d.set(b, f)

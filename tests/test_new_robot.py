@@ -122,10 +122,13 @@ def test_scenario_follows_spec_11(own):
     assert all(0.85 <= f <= 1.3 for f in raw["plant"]["scale"].values())
     assert list(scen.tau_max) == list(eff)
     N0 = pin.crba(model, data, q_c)
-    np.testing.assert_allclose(raw["plant"]["Fc"], 1.5 * np.diag(N0), rtol=1e-5)     # 1.5 N m per kg m^2
-    np.testing.assert_allclose(np.array(raw["disturbance"]["sin"])[:, 0], 1.5 * np.diag(N0), rtol=1e-5)
+    N0 = np.triu(N0) + np.triu(N0, 1).T                                      # crba fills the upper triangle
+    effect = np.abs(np.linalg.solve(N0, np.diag(raw["plant"]["Fc"])))        # |q'' change| of each joint's Fc
+    np.testing.assert_allclose(effect.max(axis=0), 1.5, rtol=1e-5)          # no joint's q'' moves more than
+    assert np.all(np.array(raw["plant"]["Fc"]) <= 1.5 * np.diag(N0) * (1 + 1e-9))    # 1.5 rad/s^2, one exactly
+    np.testing.assert_allclose(np.array(raw["disturbance"]["sin"])[:, 0], raw["plant"]["Fc"], rtol=1e-12)
     text = (folder / "scenario.toml").read_text()
-    assert "sigma" in text and "diag N0(q_c)" in text and "URDF <limit effort>" in text    # choices with reasons
+    assert "sigma" in text and "effective inertia" in text and "URDF <limit effort>" in text    # choices with reasons
 
 
 def test_every_command_takes_the_folder(own, tmp_path):
@@ -208,12 +211,16 @@ def test_tuning_is_seeded_and_independent_of_the_workers(own, tmp_path):
     assert [p["params"] for p in again.front] == [p["params"] for p in one.front]
 
 
-def test_a_real_arm_end_to_end(tmp_path):
-    """so100 as example-robot-data ships it (its gripper jaw locked: a 5-joint arm): new (proposed
-    tuned), every case settles within the torque limits, MuJoCo agrees with the generated plant."""
-    urdf = shipped_urdf("so_arm_description/urdf/so100.urdf")
-    folder = tmp_path / "so100"
-    r = ftsmc("new", folder, "--urdf", urdf, "--lock", "gripper=0", "--no-tune")
+@pytest.mark.parametrize("rel, lock", [("so_arm_description/urdf/so100.urdf", ["--lock", "gripper=0"]),
+                                       ("xarm_description/urdf/xarm7.urdf", [])])
+def test_a_real_arm_end_to_end(tmp_path, rel, lock):
+    """Arms as example-robot-data ships them: so100 (its gripper jaw locked: 5 joints) and the xArm 7
+    (7 joints, joints 1 and 3 coaxial near its centre, a wrist thousands of times lighter than its shoulder: a
+    friction sized by diag N0 alone kept every trial unsettled): new (proposed tuned), every case
+    settles within the torque limits, MuJoCo agrees with the generated plant."""
+    urdf = shipped_urdf(rel)
+    folder = tmp_path / "arm"
+    r = ftsmc("new", folder, "--urdf", urdf, *lock, "--no-tune")
     assert r.returncode == 0, r.stderr
     r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0")
     assert r.returncode == 0, r.stderr
