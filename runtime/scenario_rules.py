@@ -108,7 +108,7 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     best = None                                     # the nearest to the middle of the ranges that is
     for q_c in candidates:                          # well conditioned (2x the need), else the best seen
         c0 = kinematics.conditioning(robot, q_c, rows, rank)
-        if c0 < GOOD * MIN_CONDITIONING and best is not None:
+        if best is not None and c0 <= best[0]:      # its worst along the reference is <= c0: no better
             continue
         amp = _amplitudes(q_c, lo_m, hi_m, vel, freq, target)
         worst = min(c0, _worst_conditioning(robot, q_c, amp, freq, rows, rank))

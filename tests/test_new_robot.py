@@ -292,3 +292,25 @@ def test_urdfs_as_robots_ship_them_give_pinocchios_dynamics(tmp_path, rel):
         np.testing.assert_allclose(np.ravel(f["inverse"](v, dq, a, p).full()), pin.rnea(model, data, q, dq, a), atol=1e-9)
         np.testing.assert_allclose(np.ravel(f["forward"](v, dq, tau, p, pf).full()), pin.aba(model, data, q, dq, tau),
                                    rtol=1e-7, atol=1e-7)
+
+
+def test_a_centre_is_found_when_the_middle_of_the_ranges_is_singular(tmp_path):
+    """The UR3 as example-robot-data ships it: every joint ranges over +-2 pi, so the middle of the
+    ranges is the stretched arm (singular), and a small arm's 6 x n Jacobian (metres beside
+    radians) never reaches twice the needed conditioning: the rules keep the best centre of those
+    tried, whose conditioning along the reference Pinocchio's Jacobian confirms."""
+    urdf = shipped_urdf("ur_description/urdf/ur3_robot.urdf")
+    r = ftsmc("new", tmp_path / "ur3", "--urdf", urdf, "--no-tune")
+    assert r.returncode == 0, r.stderr
+    scen = scenario.load(robot=tmp_path / "ur3")
+    ref = scen.raw["reference"]
+    q_c, A, w = (np.array(ref["offset"]), np.array([s[0] for s in ref["sin"]]),
+                 np.array([f[0] for f in ref["freq"]]))
+    model = pin.buildModelFromUrdf(str(urdf))
+    data, fid = model.createData(), model.getFrameId("ee_link")
+    worst = np.inf
+    for t in np.linspace(0, 2 * np.pi / w.min(), 400):
+        s = np.linalg.svd(pin.computeFrameJacobian(model, data, q_c + A * np.sin(w * t), fid, pin.LOCAL_WORLD_ALIGNED),
+                          compute_uv=False)
+        worst = min(worst, s[-1] / s[0])
+    assert worst >= 0.05 * (1 - 1e-3), worst
