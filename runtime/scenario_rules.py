@@ -27,6 +27,7 @@ CASE_SIGNS = (lambda j: 1, lambda j: (-1) ** j, lambda j: -1, lambda j: (1, -1, 
 CASE_SPEEDS = (0.0, 0.1, -0.1, 0.15, 0.0)     # q'(0), rad/s (alternating sign over the joints for cases 2, 4)
 GOOD = 2.0                    # a centre is taken once its worst conditioning is GOOD x MIN_CONDITIONING
 CANDIDATES = 400              # seeded centres tried, from the middle of the ranges outwards
+SHRINK = (1.0, 0.5, 0.25)     # the reference's target amplitude times these, until a centre is found
 TIME_POINTS = 200             # along the reference, for the conditioning check
 DEFAULT_VELOCITY = 1.0        # rad/s (m/s) where a URDF joint has no <limit velocity>
 HORIZON, H = 10.0, 2e-4
@@ -88,6 +89,24 @@ def _worst_conditioning(robot, q_c, amp, freq, rows, rank) -> float:
     return min(kinematics.conditioning(robot, q_c + amp * np.sin(freq * tk), rows, rank) for tk in t)
 
 
+def _centre(robot, candidates, target, room, rows, rank) -> tuple:
+    """(worst conditioning along the reference, q_c, A, conditioning at q_c) of the first candidate
+    whose worst is >= GOOD x MIN_CONDITIONING, else of the best."""
+    lo_m, hi_m, vel, freq = room
+    best = None
+    for q_c in candidates:
+        c0 = kinematics.conditioning(robot, q_c, rows, rank)
+        if best is not None and c0 <= best[0]:      # its worst along the reference is <= c0: no better
+            continue
+        amp = _amplitudes(q_c, lo_m, hi_m, vel, freq, target)
+        worst = min(c0, _worst_conditioning(robot, q_c, amp, freq, rows, rank))
+        if best is None or worst > best[0]:
+            best = (worst, q_c, amp, c0)
+        if worst >= GOOD * MIN_CONDITIONING:
+            break
+    return best
+
+
 def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     """The choices of SPEC §11 for ``robot`` (a URDF model with controllers)."""
     if not robot.is_urdf:
@@ -105,29 +124,23 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     rng = np.random.default_rng(seed)
     mid, half = (lo_m + hi_m) / 2, (hi_m - lo_m) / 2
     candidates = [mid + k / CANDIDATES * rng.uniform(-1, 1, n) * half for k in range(CANDIDATES + 1)]
-    best = None                                     # the nearest to the middle of the ranges that is
-    for q_c in candidates:                          # well conditioned (2x the need), else the best seen
-        c0 = kinematics.conditioning(robot, q_c, rows, rank)
-        if best is not None and c0 <= best[0]:      # its worst along the reference is <= c0: no better
-            continue
-        amp = _amplitudes(q_c, lo_m, hi_m, vel, freq, target)
-        worst = min(c0, _worst_conditioning(robot, q_c, amp, freq, rows, rank))
-        if best is None or worst > best[0]:
-            best = (worst, q_c, amp, c0)
-        if worst >= GOOD * MIN_CONDITIONING:
+    for shrink in SHRINK:                           # a smaller motion where the full one finds no centre
+        worst, q_c, amp, c0 = _centre(robot, candidates, shrink * target, (lo_m, hi_m, vel, freq), rows, rank)
+        if worst >= MIN_CONDITIONING:
             break
-    worst, q_c, amp, c0 = best
     if worst < MIN_CONDITIONING:
         raise ScenarioError(f"robot {robot.name}: no centre inside the limits keeps the tip Jacobian's sigma_min/"
                             f"sigma_max >= {MIN_CONDITIONING} along the reference (best {worst:.3g} of "
-                            f"{len(candidates)} tried); lock joints that are not the arm's (a gripper) with --lock, "
-                            "or end the chain earlier with --tip")
+                            f"{len(candidates)} tried, amplitudes down to {SHRINK[-1]:g} x {AMPLITUDE} rad); lock "
+                            "joints that are not the arm's (a gripper) with --lock, or end the chain earlier with --tip")
     what = "6 x n" if rows.stop == 6 else "translational 3 x n"
     why["reference"] = (f"q_c: of {len(candidates)} seeded centres inside the limits with a {MARGIN:.0%} margin, "
                         f"drawn from the middle of the ranges outwards, the first whose {what} tip Jacobian (rank {rank}) keeps "
                         f"sigma_{rank}/sigma_max >= {GOOD * MIN_CONDITIONING:g} along the reference (else the best): "
                         f"{c0:.3g} at q_c, >= {worst:.3g} along it (needed >= {MIN_CONDITIONING})")
-    why["amplitude"] = (f"A_i = min({AMPLITUDE} rad, room to the limits minus the margin, half the velocity "
+    aim = f"{AMPLITUDE} rad" if shrink == 1 else (f"{shrink * AMPLITUDE:g} rad: with {AMPLITUDE} rad no centre kept "
+                                                   f"the conditioning along the reference")
+    why["amplitude"] = (f"A_i = min({aim}, room to the limits minus the margin, half the velocity "
                         f"limit / w_i); w_i distinct")
     out = Choices(robot, q_c, amp, freq, why=why, notes=notes, conditioning=(c0, worst))
     out.tau_max = _efforts(robot, tau_max)

@@ -314,3 +314,53 @@ def test_a_centre_is_found_when_the_middle_of_the_ranges_is_singular(tmp_path):
                           compute_uv=False)
         worst = min(worst, s[-1] / s[0])
     assert worst >= 0.05 * (1 - 1e-3), worst
+
+
+def _generated_chain(seed: int, n: int) -> str:
+    """A serial chain of ``n`` revolute joints with random origins, rotations and axes, masses
+    decreasing towards the tip, efforts 30 N m per kg carried."""
+    rng = np.random.default_rng(seed)
+    ms = np.sort(rng.uniform(0.3, 4.0, n))[::-1]
+    out = [f'<robot name="chain{seed}">', '<link name="base"/>']
+    for k in range(1, n + 1):
+        ax = rng.normal(size=3)
+        ax /= np.linalg.norm(ax)
+        xyz = " ".join(f"{x:.4f}" for x in rng.uniform(-0.3, 0.3, 3))
+        rpy = " ".join(f"{x:.4f}" for x in rng.uniform(-np.pi, np.pi, 3))
+        out.append(f'<joint name="j{k}" type="revolute"><parent link="{"base" if k == 1 else f"l{k - 1}"}"/>'
+                   f'<child link="l{k}"/><origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{ax[0]:.5f} {ax[1]:.5f} {ax[2]:.5f}"/>'
+                   f'<limit effort="{30 * ms[k - 1:].sum():.1f}" velocity="2" lower="-2.5" upper="2.5"/></joint>')
+        m = ms[k - 1]
+        a, b = rng.uniform(0.002, 0.02, 2) * m
+        c = rng.uniform(abs(a - b) + 1e-4, a + b)
+        com = " ".join(f"{x:.4f}" for x in rng.uniform(-0.05, 0.15, 3))
+        out.append(f'<link name="l{k}"><inertial><origin xyz="{com}" rpy="0 0 0"/><mass value="{m:.4f}"/>'
+                   f'<inertia ixx="{a:.6f}" ixy="0" ixz="0" iyy="{b:.6f}" iyz="0" izz="{c:.6f}"/></inertial></link>')
+    return "\n".join(out + ["</robot>"])
+
+
+def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path):
+    """A generated 6-joint chain none of whose centres keeps sigma_6/sigma_max >= 0.05 along the
+    full 0.4 rad reference: the rules halve the amplitudes and say so; Pinocchio's Jacobian confirms
+    the conditioning along the reference, and the proposed law, tuned, settles every case."""
+    (tmp_path / "chain.urdf").write_text(_generated_chain(3, 6))
+    folder = tmp_path / "chain"
+    r = ftsmc("new", folder, "--urdf", tmp_path / "chain.urdf", "--no-tune")
+    assert r.returncode == 0, r.stderr
+    text = (folder / "scenario.toml").read_text()
+    assert "A_i = min(0.2 rad: with 0.4 rad no centre kept the conditioning" in text
+    scen = scenario.load(robot=folder)
+    ref = scen.raw["reference"]
+    q_c, A, w = (np.array(ref["offset"]), np.array([s[0] for s in ref["sin"]]),
+                 np.array([f[0] for f in ref["freq"]]))
+    assert A.max() <= 0.2 + 1e-12
+    model = pin.buildModelFromUrdf(str(tmp_path / "chain.urdf"))
+    data, fid = model.createData(), model.getFrameId("l6")
+    worst = min(np.divide(*np.linalg.svd(pin.computeFrameJacobian(model, data, q_c + A * np.sin(w * t), fid,
+                                                                   pin.LOCAL_WORLD_ALIGNED), compute_uv=False)[[-1, 0]])
+                for t in np.linspace(0, 2 * np.pi / w.min(), 400))
+    assert worst >= 0.05 * (1 - 1e-3), worst
+    r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0")
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((folder / "tuning" / "proposed.json").read_text())
+    assert rec["check"]["unsettled"] == 0 and rec["check"]["peak_ratio"] <= 1.0
