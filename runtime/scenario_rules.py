@@ -28,6 +28,7 @@ CASE_SPEEDS = (0.0, 0.1, -0.1, 0.15, 0.0)     # q'(0), rad/s (alternating sign o
 GOOD = 2.0                    # a centre is taken once its worst conditioning is GOOD x MIN_CONDITIONING
 CANDIDATES = 400              # seeded centres tried, from the middle of the ranges outwards
 SHRINK = (1.0, 0.5, 0.25)     # the reference's target amplitude times these, until a centre is found
+POLISH_EVALUATIONS = 400      # Nelder-Mead's budget when no seeded centre is good enough
 TIME_POINTS = 200             # along the reference, for the conditioning check
 DEFAULT_VELOCITY = 1.0        # rad/s (m/s) where a URDF joint has no <limit velocity>
 HORIZON, H = 10.0, 2e-4
@@ -84,8 +85,8 @@ def _amplitudes(q_c, lo_m, hi_m, vel, freq, target) -> np.ndarray:
     return np.maximum(np.minimum.reduce([target, q_c - lo_m, hi_m - q_c, 0.5 * vel / freq]), 0.0)
 
 
-def _worst_conditioning(robot, q_c, amp, freq, rows, rank) -> float:
-    t = np.linspace(0.0, HORIZON, TIME_POINTS)
+def _worst_conditioning(robot, q_c, amp, freq, rows, rank, points: int = TIME_POINTS) -> float:
+    t = np.linspace(0.0, HORIZON, points)
     return min(kinematics.conditioning(robot, q_c + amp * np.sin(freq * tk), rows, rank) for tk in t)
 
 
@@ -105,6 +106,24 @@ def _centre(robot, candidates, target, room, rows, rank) -> tuple:
         if worst >= GOOD * MIN_CONDITIONING:
             break
     return best
+
+
+def _polish(robot, q_c, target, room, rows, rank) -> tuple:
+    """The centre moved by Nelder-Mead (SciPy) from ``q_c`` to raise the worst conditioning along
+    its reference (a coarser time grid while searching, the full one for the result): the last
+    resort before refusing an arm whose every seeded centre fell short."""
+    from scipy.optimize import minimize
+    lo_m, hi_m, vel, freq = room
+
+    def worst(x, points):
+        qc = np.clip(x, lo_m, hi_m)
+        amp = _amplitudes(qc, lo_m, hi_m, vel, freq, target)
+        return min(kinematics.conditioning(robot, qc, rows, rank),
+                   _worst_conditioning(robot, qc, amp, freq, rows, rank, points)), qc, amp
+    res = minimize(lambda x: -worst(x, TIME_POINTS // 4)[0], q_c, method="Nelder-Mead",
+                   options={"maxfev": POLISH_EVALUATIONS, "xatol": 1e-3, "fatol": 1e-5})
+    w, qc, amp = worst(res.x, TIME_POINTS)
+    return w, qc, amp, kinematics.conditioning(robot, qc, rows, rank)
 
 
 def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
@@ -128,16 +147,20 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
         worst, q_c, amp, c0 = _centre(robot, candidates, shrink * target, (lo_m, hi_m, vel, freq), rows, rank)
         if worst >= MIN_CONDITIONING:
             break
+    polished = worst < MIN_CONDITIONING
+    if polished:
+        worst, q_c, amp, c0 = _polish(robot, q_c, shrink * target, (lo_m, hi_m, vel, freq), rows, rank)
     if worst < MIN_CONDITIONING:
         raise ScenarioError(f"robot {robot.name}: no centre inside the limits keeps the tip Jacobian's sigma_min/"
                             f"sigma_max >= {MIN_CONDITIONING} along the reference (best {worst:.3g} of "
-                            f"{len(candidates)} tried, amplitudes down to {SHRINK[-1]:g} x {AMPLITUDE} rad); lock "
+                            f"{len(candidates)} tried and polished, amplitudes down to {SHRINK[-1]:g} x {AMPLITUDE} rad); lock "
                             "joints that are not the arm's (a gripper) with --lock, or end the chain earlier with --tip")
     what = "6 x n" if rows.stop == 6 else "translational 3 x n"
     why["reference"] = (f"q_c: of {len(candidates)} seeded centres inside the limits with a {MARGIN:.0%} margin, "
                         f"drawn from the middle of the ranges outwards, the first whose {what} tip Jacobian (rank {rank}) keeps "
                         f"sigma_{rank}/sigma_max >= {GOOD * MIN_CONDITIONING:g} along the reference (else the best): "
-                        f"{c0:.3g} at q_c, >= {worst:.3g} along it (needed >= {MIN_CONDITIONING})")
+                        f"{c0:.3g} at q_c, >= {worst:.3g} along it (needed >= {MIN_CONDITIONING})"
+                        + ("; none did: the best moved by Nelder-Mead to raise the worst" if polished else ""))
     aim = f"{AMPLITUDE} rad" if shrink == 1 else (f"{shrink * AMPLITUDE:g} rad: with {AMPLITUDE} rad no centre kept "
                                                    f"the conditioning along the reference")
     why["amplitude"] = (f"A_i = min({aim}, room to the limits minus the margin, half the velocity "

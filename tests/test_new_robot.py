@@ -339,21 +339,25 @@ def _generated_chain(seed: int, n: int) -> str:
     return "\n".join(out + ["</robot>"])
 
 
-def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path):
-    """A generated 6-joint chain none of whose centres keeps sigma_6/sigma_max >= 0.05 along the
-    full 0.4 rad reference: the rules halve the amplitudes and say so; Pinocchio's Jacobian confirms
-    the conditioning along the reference, and the proposed law, tuned, settles every case."""
-    (tmp_path / "chain.urdf").write_text(_generated_chain(3, 6))
+@pytest.mark.parametrize("seed, needle, amplitude", [
+    (3, "A_i = min(0.2 rad: with 0.4 rad no centre kept the conditioning", 0.2),
+    (10, "none did: the best moved by Nelder-Mead to raise the worst", 0.1)])
+def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path, seed, needle, amplitude):
+    """Generated 6-joint chains none of whose seeded centres keeps sigma_6/sigma_max >= 0.05 along
+    the full 0.4 rad reference: the rules halve the amplitudes (seed 3), or, when even 0.1 rad is
+    not enough, move the best centre by Nelder-Mead (seed 10), and say so; Pinocchio's Jacobian
+    confirms the conditioning along the reference, and the proposed law, tuned, settles every case."""
+    (tmp_path / "chain.urdf").write_text(_generated_chain(seed, 6))
     folder = tmp_path / "chain"
     r = ftsmc("new", folder, "--urdf", tmp_path / "chain.urdf", "--no-tune")
     assert r.returncode == 0, r.stderr
     text = (folder / "scenario.toml").read_text()
-    assert "A_i = min(0.2 rad: with 0.4 rad no centre kept the conditioning" in text
+    assert needle in text
     scen = scenario.load(robot=folder)
     ref = scen.raw["reference"]
     q_c, A, w = (np.array(ref["offset"]), np.array([s[0] for s in ref["sin"]]),
                  np.array([f[0] for f in ref["freq"]]))
-    assert A.max() <= 0.2 + 1e-12
+    assert A.max() <= amplitude + 1e-12
     model = pin.buildModelFromUrdf(str(tmp_path / "chain.urdf"))
     data, fid = model.createData(), model.getFrameId("l6")
     worst = min(np.divide(*np.linalg.svd(pin.computeFrameJacobian(model, data, q_c + A * np.sin(w * t), fid,
