@@ -91,12 +91,12 @@ def _worst_conditioning(robot, q_c, amp, freq, rows, rank, points: int = TIME_PO
 
 
 def _centre(robot, candidates, target, room, rows, rank) -> tuple:
-    """(worst conditioning along the reference, q_c, A, conditioning at q_c) of the first candidate
-    whose worst is >= GOOD x MIN_CONDITIONING, else of the best."""
+    """(worst conditioning along the reference, q_c, A, conditioning at q_c) of the first of
+    ``candidates`` ((q_c, conditioning at q_c) pairs) whose worst is >= GOOD x MIN_CONDITIONING,
+    else of the best."""
     lo_m, hi_m, vel, freq = room
     best = None
-    for q_c in candidates:
-        c0 = kinematics.conditioning(robot, q_c, rows, rank)
+    for q_c, c0 in candidates:
         if best is not None and c0 <= best[0]:      # its worst along the reference is <= c0: no better
             continue
         amp = _amplitudes(q_c, lo_m, hi_m, vel, freq, target)
@@ -143,6 +143,7 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     rng = np.random.default_rng(seed)
     mid, half = (lo_m + hi_m) / 2, (hi_m - lo_m) / 2
     candidates = [mid + k / CANDIDATES * rng.uniform(-1, 1, n) * half for k in range(CANDIDATES + 1)]
+    candidates = [(q, kinematics.conditioning(robot, q, rows, rank)) for q in candidates]   # once for every shrink
     for shrink in SHRINK:                           # a smaller motion where the full one finds no centre
         worst, q_c, amp, c0 = _centre(robot, candidates, shrink * target, (lo_m, hi_m, vel, freq), rows, rank)
         if worst >= MIN_CONDITIONING:

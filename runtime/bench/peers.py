@@ -40,12 +40,13 @@ def baked_values(robot: str, entry: dict) -> tuple[np.ndarray, np.ndarray]:
     return tuple(np.array([vals[k] for k in ports[port]]) for port in ("p_arm", "p_friction"))
 
 
-def cxx_allowed(pin_choice: str) -> None:
-    """Skip (with the reason) unless ``--pinocchio`` allows its C++ contenders and pin is installed."""
+def cxx_allowed(pin_choice: str, cxx_only: str = "Pinocchio on CasADi is built in C++ only") -> None:
+    """Skip (with the reason; ``cxx_only`` under ``--pinocchio python``) unless ``--pinocchio``
+    allows its C++ contenders and pin is installed."""
     if pin_choice == "off":
         raise Skip("disabled (--pinocchio off)")
     if pin_choice == "python":
-        raise Skip("--pinocchio python: Pinocchio on CasADi is built in C++ only")
+        raise Skip(f"--pinocchio python: {cxx_only}")
     if version("pin") is None:
         raise Skip("pin not installed (pip install pin cmeel-eigen)")
 

@@ -24,8 +24,7 @@ import numpy as np
 from ..build import BuildError
 from .derive_all import derive_cmd
 from .harness import CHECK_TOL, Modes, Skip, TimedC, codegen_c, interleaved, max_rel_err, not_measured, say, stats
-from .machine import version
-from .peers import forward_peers
+from .peers import cxx_allowed, forward_peers
 from .robot_functions import ROBOTS, dynamics_entry, key, model_entry, names, robot_of, source_of, urdf_path  # noqa: F401
 from . import spatial
 CONTROLLERS_FLAG = ["--controllers"]        # derive-all: every controller for the --urdf model
@@ -85,12 +84,7 @@ def agreement(calls: dict, cases_: list) -> tuple[dict, list[str]]:
 
 
 def _pinocchio(chain, gravity, p_arm, fidx, choice: str):
-    if choice == "off":
-        raise Skip("disabled (--pinocchio off)")
-    if choice == "python":
-        raise Skip("--pinocchio python: the robots' Pinocchio contender is C++ only")
-    if version("pin") is None:
-        raise Skip("pin not installed (pip install pin cmeel-eigen)")
+    cxx_allowed(choice, "the robots' Pinocchio contender is C++ only")
     from .pinocchio_chain import PinocchioChain
     return PinocchioChain(chain, gravity, p_arm, fidx)
 
