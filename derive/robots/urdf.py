@@ -2,8 +2,9 @@
 
 Fixed joints, locked joints and every link off the chain are merged into the moving body they
 hang from; the chain's kinematic constants become exact SymPy numbers (rotation entries within
-``SNAP`` of 0 or ±1 snapped), its inertial parameters stay symbols with the URDF's values as
-defaults.
+``exact.SNAP`` of 0 or ±1 snapped), its inertial parameters stay symbols with the URDF's values as
+defaults. Every such constant is computed by :mod:`.exact` from the URDF's decimal text and
+rounded once, so the generated files are the same bytes on every machine.
 """
 from __future__ import annotations
 
@@ -15,12 +16,12 @@ import numpy as np
 import sympy as sp
 
 from .. import spatial
+from . import exact
 from ..program import Program
 from .model import Body, Chain, Joint, ModelError, RobotModel, friction
 from .urdf_check import c_identifier, check_chain_joint, check_model_name, check_tree, model_name as _model_name, parse_xml, \
     unique_identifiers
 
-SNAP = 1e-12            # SPEC §8: rpy round-off
 MAX_JOINTS = 16         # chain length limit (derivation cost grows as n^3 for B)
 INERTIAL = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")   # Pinocchio's order
 DEFAULT_G, DEFAULT_VS = 9.81, 0.05
@@ -78,33 +79,16 @@ def _check_inertial(link, physical: bool = True) -> tuple[float, np.ndarray, np.
     return m, T[:3, 3].copy(), R @ Ic @ R.T
 
 
-def _snap(R: np.ndarray) -> np.ndarray:
-    out = R.copy()
-    for target in (0.0, 1.0, -1.0):
-        out[np.abs(out - target) <= SNAP] = target
-    return out
+def _axis(joint_el) -> tuple:
+    """The unit axis of a ``<joint>`` (URDF's default 1 0 0), exactly."""
+    el = joint_el.find("axis")
+    return exact.unit(exact.parse(el.get("xyz") if el is not None else None, 3, "1 0 0"))
 
 
-def _motion(jt, value: float) -> np.ndarray:
-    """Homogeneous transform of a (locked) joint at ``value``."""
-    T = np.eye(4)
-    if jt.type in ("revolute", "continuous"):
-        a = np.asarray(jt.axis, float) / np.linalg.norm(jt.axis)
-        K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-        T[:3, :3] = np.eye(3) + np.sin(value) * K + (1 - np.cos(value)) * K @ K
-    elif jt.type == "prismatic":
-        T[:3, 3] = np.asarray(jt.axis, float) / np.linalg.norm(jt.axis) * value
-    return T
-
-
-def _origin(jt) -> np.ndarray:
-    T = np.asarray(jt.origin if jt.origin is not None else np.eye(4), float).copy()
-    T[:3, :3] = _snap(T[:3, :3])
-    return T
-
-
-def _num(x: float) -> sp.Expr:
-    return sp.Integer(int(x)) if float(x).is_integer() else sp.Float(float(x), 17)
+def _num(x) -> sp.Expr:
+    """A constant of the chain as SymPy takes it: the nearest double of ``x``, exact."""
+    x = exact.to_double(x)
+    return sp.Integer(int(x)) if x.is_integer() else sp.Float(x, 17)
 
 
 def _tree(robot, path):
@@ -196,56 +180,53 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     model_name = check_model_name(name) if name is not None else _model_name(robot.name or path.stem)
 
     on_chain = {j.name: k + 1 for k, j in enumerate(chain_joints)}
-    owner, pose = {root: 0}, {root: np.eye(4)}          # link -> body index (0: fixed base), pose in its frame
+    xml_links = {el.get("name"): el for el in xml.findall("link")}
+    owner, pose = {root: 0}, {root: exact.POSE0}       # link -> body index (0: fixed base), pose in its frame
     order = [root]
     for link in order:
         for jt in children[link]:
-            T = pose[link] @ _origin(jt)
+            el = xml_joints[jt.name]
+            T = exact.compose(pose[link], exact.origin(el.find("origin"), snapped=True))
             if jt.name in on_chain:
-                owner[jt.child], pose[jt.child] = on_chain[jt.name], np.eye(4)
+                owner[jt.child], pose[jt.child] = on_chain[jt.name], exact.POSE0
             else:
                 owner[jt.child] = owner[link]
-                pose[jt.child] = T @ _motion(jt, float(lock.get(jt.name, 0.0)))
+                pose[jt.child] = exact.compose(T, exact.motion(jt.type, _axis(el), lock.get(jt.name, 0.0)))
             order.append(jt.child)
 
     n = len(chain_joints)
-    mass = np.zeros(n + 1)
-    first = np.zeros((n + 1, 3))
-    rot = np.zeros((n + 1, 3, 3))
+    zero3 = exact.ZERO3
+    mass, first, rot = [exact.value(0)] * (n + 1), [zero3] * (n + 1), [(zero3,) * 3] * (n + 1)
     ignored = []
     for link in order:
-        m, c, Ic = _check_inertial(links[link], physical=owner[link] != 0)
+        m, _, Ic = _check_inertial(links[link], physical=owner[link] != 0)     # checks; values below
         if owner[link] == 0:
             if m != 0 or np.any(Ic):
                 ignored.append(link)
             continue
         if m == 0:
             continue
-        T = pose[link]
-        cb = T[:3, :3] @ c + T[:3, 3]
+        m, c, Ic = exact.link_inertial(xml_links[link])
+        m, mc, I = exact.spatial_inertia(m, c, Ic, pose[link])
         k = owner[link]
-        mass[k] += m
-        first[k] += m * cb
-        rot[k] += T[:3, :3] @ Ic @ T[:3, :3].T + m * (cb @ cb * np.eye(3) - np.outer(cb, cb))
+        mass[k], first[k], rot[k] = exact.add(mass[k], m), exact.add(first[k], mc), exact.add(rot[k], I)
 
     zero = sp.S.Zero
     joints, bodies, params, defaults = [], [], [], {}
     for k, jt in enumerate(chain_joints, 1):
-        parent_pose = pose[jt.parent]
-        T = parent_pose @ _origin(jt)
-        R = _snap(T[:3, :3])
-        axis = np.asarray(jt.axis, float)
-        axis = axis / np.linalg.norm(axis)
+        el = xml_joints[jt.name]
+        R, p = exact.compose(pose[jt.parent], exact.origin(el.find("origin"), snapped=True))
+        axis = exact.snap(_axis(el))
         joints.append(Joint(jt.name, "prismatic" if jt.type == "prismatic" else "revolute",
-                            tuple(tuple(_num(x) for x in row) for row in R), tuple(_num(x) for x in T[:3, 3]),
-                            tuple(_num(x) for x in _snap(axis[None, :])[0])))
+                            tuple(tuple(_num(x) for x in row) for row in exact.snap(R)), tuple(_num(x) for x in p),
+                            tuple(_num(x) for x in axis)))
         body = jt.child
         syms = [sp.Symbol(f"{body}.{e}", real=True) for e in INERTIAL]
         m, mcx, mcy, mcz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = syms
         bodies.append(Body(body, m, (mcx, mcy, mcz), ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))))
         I = rot[k]
-        for s, v in zip(syms, (mass[k], *first[k], I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2])):
-            defaults[s.name] = float(v)
+        for s, v in zip(syms, (mass[k], *first[k], I[0][0], I[0][1], I[1][1], I[0][2], I[1][2], I[2][2])):
+            defaults[s.name] = exact.to_double(v)
         params += syms
     g = sp.Symbol("g", positive=True)
     params.append(g)
@@ -279,9 +260,10 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     return replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
 
 
-def _pose_json(T: np.ndarray) -> dict:
+def _pose_json(T) -> dict:
     """A link's pose in the frame of the body it belongs to (the tip frame, for kinematics)."""
-    return {"R": [[float(x) for x in row] for row in _snap(T[:3, :3])], "p": [float(x) for x in T[:3, 3]]}
+    R, p = T
+    return {"R": [[exact.to_double(x) for x in row] for row in exact.snap(R)], "p": [exact.to_double(x) for x in p]}
 
 
 def _limit(jt, key: str):

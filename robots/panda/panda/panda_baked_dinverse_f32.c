@@ -271,7 +271,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a088*a102);
   a101=(a101-a103);
   a103=(a098*a101);
-  a104=1.4955219999999998e+00f;
+  a104=1.4955220000000000e+00f;
   a105=(a092*a072);
   a106=(a009*a023);
   a106=(a027+a106);
@@ -288,11 +288,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a107+a110);
   a110=(a104*a107);
   a111=(a103+a110);
-  a112=2.0344399586617965e-03f;
+  a112=2.0344399586617969e-03f;
   a113=(a112*a097);
   a114=(a111-a113);
   a115=(a097*a114);
-  a116=2.5736053713382020e-03f;
+  a116=2.5736053713382029e-03f;
   a117=arg[2]? arg[2][6] : 0;
   a118=(a011*a050);
   a119=(a017*a021);
@@ -435,12 +435,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163-a176);
   a176=(a088*a163);
   a177=(a162+a176);
-  a178=1.0024161669500001e-01f;
+  a178=1.0024161669499999e-01f;
   a179=(a178*a100);
   a180=1.6665550000000000e+00f;
   a181=(a180*a145);
   a182=(a179+a181);
-  a183=-1.7527158935000002e-02f;
+  a183=-1.7527158934999999e-02f;
   a184=(a183*a102);
   a185=(a182-a184);
   a186=(a102*a185);
@@ -543,12 +543,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a223=(a208*a065);
   a039=(a039-a223);
   a224=(a009*a039);
-  a225=2.4804603581707893e-03f;
+  a225=2.4804603581707902e-03f;
   a226=(a225*a102);
   a227=1.5241109028833149e-03f;
   a228=(a227*a093);
   a229=(a226+a228);
-  a230=-1.0375891721868492e-04f;
+  a230=-1.0375891721868500e-04f;
   a231=(a230*a100);
   a232=(a229+a231);
   a233=(a186*a077);
@@ -556,9 +556,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a234=(a183*a145);
   a232=(a232-a234);
   a235=(a100*a232);
-  a236=3.9139128168424786e-04f;
+  a236=3.9139128168424802e-04f;
   a237=(a236*a148);
-  a238=2.9212399412428359e-02f;
+  a238=2.9212399412428355e-02f;
   a239=(a238*a101);
   a240=(a237+a239);
   a241=-1.2555365982728983e-03f;
@@ -571,12 +571,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a245=(a148*a240);
   a246=(a107*a175);
   a245=(a245+a246);
-  a246=-9.6530516991911173e-04f;
+  a246=-9.6530516991911184e-04f;
   a247=(a246*a156);
   a245=(a245+a247);
   a247=(a241*a166);
   a245=(a245+a247);
-  a247=6.6841519673609450e-03f;
+  a247=6.6841519673609458e-03f;
   a248=(a247*a117);
   a245=(a245+a248);
   a248=(a116*a140);
@@ -615,7 +615,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a259=(a230*a102);
   a260=(a257*a093);
   a261=(a259+a260);
-  a262=1.1794560230238949e-02f;
+  a262=1.1794560230238950e-02f;
   a263=(a262*a100);
   a261=(a261+a263);
   a264=(a178*a145);
@@ -708,12 +708,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a175-a261);
   a261=(a091*a175);
   a240=(a268+a261);
-  a276=-1.5152444733270301e-03f;
+  a276=-1.5152444733270299e-03f;
   a277=(a276*a096);
   a278=3.1460372325260388e-02f;
   a279=(a278*a081);
   a280=(a277-a279);
-  a281=2.1640520520981297e-03f;
+  a281=2.1640520520981301e-03f;
   a282=(a281*a068);
   a280=(a280+a282);
   a283=(a080*a072);
@@ -724,12 +724,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a240=(a240+a285);
   a285=(a072*a222);
   a240=(a240+a285);
-  a285=-4.6002455175631054e-03f;
+  a285=-4.6002455175631063e-03f;
   a286=(a285*a123);
   a240=(a240+a286);
   a286=(a281*a158);
   a240=(a240-a286);
-  a286=1.0869510762828563e-02f;
+  a286=1.0869510762828565e-02f;
   a287=(a286*a119);
   a240=(a240+a287);
   a287=(a177*a132);
@@ -755,7 +755,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a297=2.7715843173625850e-02f;
   a298=(a297*a049);
   a299=(a296+a298);
-  a300=3.9053550262761003e-03f;
+  a300=3.9053550262760999e-03f;
   a301=(a300*a023);
   a302=(a299+a301);
   a303=(a040*a073);
@@ -771,7 +771,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a306=3.2399430424451321e-02f;
   a307=(a306*a118);
   a240=(a240+a307);
-  a307=-1.6444875773692705e-03f;
+  a307=-1.6444875773692700e-03f;
   a308=(a307*a124);
   a240=(a240+a308);
   a308=(a036*a136);
@@ -779,7 +779,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a308=(a300*a017);
   a309=(a307*a049);
   a310=(a308+a309);
-  a311=7.7586149052539605e-02f;
+  a311=7.7586149052539591e-02f;
   a312=(a311*a023);
   a310=(a310+a312);
   a313=(a020*a027);
@@ -966,7 +966,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a224=(a224-a356);
   a356=(a353*a134);
   a224=(a224-a356);
-  a356=2.2180472489699999e-02f;
+  a356=2.2180472489700002e-02f;
   a357=(a356*a001);
   a224=(a224+a357);
   a358=-3.9833588839355196e-03f;
@@ -1305,7 +1305,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a440=(a440-a270);
   a440=(a440-a272);
   a440=(a440-a273);
-  a273=1.9306103398382235e-03f;
+  a273=1.9306103398382237e-03f;
   a273=(a273*a148);
   a440=(a440+a273);
   a273=(a440*a412);
@@ -1326,7 +1326,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a272=(a247*a148);
   a251=(a251-a272);
   a251=(a251-a255);
-  a272=-1.9306103398382235e-03f;
+  a272=-1.9306103398382237e-03f;
   a272=(a272*a097);
   a251=(a251+a272);
   a272=(a251*a386);
@@ -1364,7 +1364,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a445=(a278*a068);
   a338=(a338-a445);
   a338=(a338-a343);
-  a343=4.3281041041962594e-03f;
+  a343=4.3281041041962603e-03f;
   a343=(a343*a081);
   a338=(a338-a343);
   a343=(a338*a384);
@@ -1373,7 +1373,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a343=(a343+a277);
   a343=(a279-a343);
   a343=(a343-a283);
-  a445=-4.3281041041962594e-03f;
+  a445=-4.3281041041962603e-03f;
   a445=(a445*a068);
   a343=(a343+a445);
   a445=(a343*a376);
@@ -1404,7 +1404,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a242=(a248*a101);
   a239=(a239-a242);
   a239=(a239-a244);
-  a244=7.8278256336849572e-04f;
+  a244=7.8278256336849605e-04f;
   a244=(a244*a148);
   a239=(a239+a244);
   a244=(a239*a412);
@@ -1413,7 +1413,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a249=(a244-a249);
   a249=(a249-a252);
   a249=(a249-a254);
-  a254=-7.8278256336849572e-04f;
+  a254=-7.8278256336849605e-04f;
   a254=(a254*a101);
   a249=(a249+a254);
   a254=(a249*a409);
@@ -1449,7 +1449,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a451=(a451+a439);
   a439=(a424*a412);
   a451=(a451+a439);
-  a439=-5.1472107426764040e-03f;
+  a439=-5.1472107426764058e-03f;
   a453=(a439*a101);
   a152=(a152+a453);
   a453=(a152*a409);
@@ -1466,7 +1466,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a406=(a406*a439);
   a426=(a426-a406);
   a151=(a153-a151);
-  a406=-4.0688799173235930e-03f;
+  a406=-4.0688799173235939e-03f;
   a454=(a406*a148);
   a151=(a151+a454);
   a454=(a151*a412);
@@ -1491,7 +1491,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a406=(a406-a260);
   a406=(a406-a263);
   a406=(a406-a264);
-  a264=2.0751783443736984e-04f;
+  a264=2.0751783443737000e-04f;
   a264=(a264*a102);
   a406=(a406+a264);
   a264=(a406*a390);
@@ -1514,7 +1514,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a260=(a262*a102);
   a229=(a229-a260);
   a229=(a229-a234);
-  a260=-2.0751783443736984e-04f;
+  a260=-2.0751783443737000e-04f;
   a260=(a260*a100);
   a229=(a229+a260);
   a260=(a229*a384);
@@ -1535,7 +1535,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a260=(a260-a454);
   a454=(a436*a390);
   a260=(a260+a454);
-  a454=-2.0048323339000002e-01f;
+  a454=-2.0048323338999999e-01f;
   a455=(a454*a093);
   a201=(a201+a455);
   a455=(a201*a386);
@@ -1634,7 +1634,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100-a451);
   a451=(a411*a407);
   a100=(a100+a451);
-  a451=3.5054317870000004e-02f;
+  a451=3.5054317869999997e-02f;
   a426=(a451*a102);
   a182=(a182+a426);
   a426=(a182*a390);
@@ -1690,7 +1690,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a465=(a306*a023);
   a308=(a308-a465);
   a308=(a308-a314);
-  a314=-3.2889751547385410e-03f;
+  a314=-3.2889751547385401e-03f;
   a314=(a314*a049);
   a308=(a308+a314);
   a314=(a308*a376);
@@ -1764,7 +1764,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a407=(a407+a339);
   a407=(a407-a341);
   a407=(a407+a342);
-  a342=9.2004910351262108e-03f;
+  a342=9.2004910351262126e-03f;
   a342=(a342*a096);
   a407=(a407+a342);
   a342=(a407*a387);
@@ -1779,7 +1779,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a341=(a286*a096);
   a290=(a290-a341);
   a290=(a290+a294);
-  a341=-9.2004910351262108e-03f;
+  a341=-9.2004910351262126e-03f;
   a341=(a341*a068);
   a290=(a290+a341);
   a341=(a290*a376);
@@ -1798,7 +1798,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a341=(a341-a280);
   a341=(a341-a345);
   a341=(a341-a348);
-  a068=3.2889751547385410e-03f;
+  a068=3.2889751547385401e-03f;
   a068=(a068*a023);
   a341=(a341+a068);
   a068=(a341*a371);
@@ -1851,7 +1851,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a279=(a287*a081);
   a282=(a282+a279);
   a282=(a282-a284);
-  a284=-3.0304889466540603e-03f;
+  a284=-3.0304889466540598e-03f;
   a284=(a284*a096);
   a282=(a282+a284);
   a284=(a282*a387);
@@ -1860,7 +1860,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a288=(a284-a288);
   a288=(a288-a291);
   a288=(a288-a293);
-  a293=3.0304889466540603e-03f;
+  a293=3.0304889466540598e-03f;
   a293=(a293*a081);
   a288=(a288-a293);
   a293=(a288*a384);
@@ -1893,7 +1893,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a403=(a403-a309);
   a403=(a403-a312);
   a403=(a403-a313);
-  a313=-7.8107100525522007e-03f;
+  a313=-7.8107100525521998e-03f;
   a313=(a313*a017);
   a403=(a403+a313);
   a313=(a403*a378);
@@ -1920,7 +1920,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a309=(a311*a017);
   a299=(a299-a309);
   a299=(a299-a304);
-  a309=7.8107100525522007e-03f;
+  a309=7.8107100525521998e-03f;
   a309=(a309*a023);
   a299=(a299+a309);
   a309=(a299*a371);
@@ -2449,7 +2449,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a360=-1.9933866692460001e-02f;
   a360=(a360*a001);
   a006=(a006+a360);
-  a360=-1.8226700140319999e-01f;
+  a360=-1.8226700140320001e-01f;
   a360=(a360*a000);
   a006=(a006+a360);
   if (res[0]!=0) res[0][8]=a006;
@@ -8070,7 +8070,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][33]=a099;
   if (res[1]!=0) res[1][34]=a113;
   a423=(a089*a423);
-  a113=-1.3160593599999998e-01f;
+  a113=-1.3160593600000001e-01f;
   a099=(a113*a148);
   a208=(a208+a370);
   a370=(a104*a208);
@@ -8384,7 +8384,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a453=-1.7380470556900002e-01f;
   a172=(a453*a092);
   a080=(a080+a172);
-  a274=2.3184755269499999e-01f;
+  a274=2.3184755269500001e-01f;
   a237=(a116*a089);
   a274=(a274+a237);
   a174=(a112*a088);
@@ -8402,10 +8402,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a400);
   a429=(a092*a026);
   a396=2.8833240468467893e-02f;
-  a251=4.5295454535552353e-04f;
+  a251=4.5295454535552369e-04f;
   a251=(a251*a089);
   a396=(a396+a251);
-  a110=-3.5806143272447616e-04f;
+  a110=-3.5806143272447622e-04f;
   a110=(a110*a088);
   a396=(a396+a110);
   a393=(a091*a396);
@@ -8439,10 +8439,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a230=(a230+a450);
   a103=(a088*a103);
   a230=(a230+a103);
-  a103=-1.7903071636223808e-04f;
+  a103=-1.7903071636223811e-04f;
   a103=(a103*a089);
   a230=(a230+a103);
-  a103=-2.2647727267776177e-04f;
+  a103=-2.2647727267776185e-04f;
   a450=(a103*a088);
   a230=(a230+a450);
   a450=(a091*a230);
@@ -8507,7 +8507,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a244=(a066*a393);
   a295=(a295+a244);
   a276=(a276*a066);
-  a244=2.3375882598238945e-02f;
+  a244=2.3375882598238949e-02f;
   a238=(a238*a089);
   a238=(a238+a196);
   a238=(a089*a238);
@@ -8802,8 +8802,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a246=(a241*a065);
   a400=(a400-a320);
   a320=(a092*a400);
-  a274=-6.6841519673609450e-03f;
-  a183=1.7903071636223808e-04f;
+  a274=-6.6841519673609458e-03f;
+  a183=1.7903071636223811e-04f;
   a183=(a183*a088);
   a274=(a274+a183);
   a103=(a103*a089);

@@ -86,7 +86,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237, a238, a239;
   casadi_real a240, a241, a242, a243, a244, a245, a246, a247, a248, a249, a250, a251;
   a000=-1.3585000000000000e-01f;
-  a001=4.8965888601467475e-12f;
+  a001=4.8966192313216920e-12f;
   a002=arg[0]? arg[0][1] : 0;
   a003=cosf(a002);
   a004=(a001*a003);
@@ -101,10 +101,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a003+a010);
   a011=(a009*a010);
   a012=(a008*a011);
-  a013=1.1750200000000002e+00f;
+  a013=1.1750200000000000e+00f;
   a014=arg[1]? arg[1][0] : 0;
   a015=(a004*a014);
-  a016=-4.8965888601467475e-12f;
+  a016=-4.8966192313216920e-12f;
   a002=(a016*a002);
   a002=(a002-a003);
   a003=(a015*a002);
@@ -115,11 +115,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a012+a018);
   a018=-5.0000000000000000e-01f;
   a019=(a018*a015);
-  a020=2.3500400000000004e+00f;
+  a020=2.3500399999999999e+00f;
   a021=(a020*a002);
   a022=(a019*a021);
   a012=(a012-a022);
-  a022=-1.1750200000000002e+00f;
+  a022=-1.1750200000000000e+00f;
   a023=(a022*a017);
   a023=(a023*a004);
   a012=(a012-a023);
@@ -198,7 +198,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a054*a056);
   a034=(a034+a054);
   a054=(a018*a048);
-  a042=1.9163081355599998e-01f;
+  a042=1.9163081355600001e-01f;
   a057=(a042*a045);
   a058=5.6874999999999998e-01f;
   a038=(a031*a038);
@@ -1079,7 +1079,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a240=(a020*a017);
   a025=(a025*a240);
   a008=(a008-a025);
-  a025=-3.1925293400000004e-01f;
+  a025=-3.1925293399999999e-01f;
   a025=(a025*a004);
   a019=(a019*a025);
   a008=(a008+a019);
@@ -1089,7 +1089,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008-a242);
   a014=(a005*a014);
   a242=(a020*a014);
-  a190=8.8490187591000014e-01f;
+  a190=8.8490187591000002e-01f;
   a209=(a190*a007);
   a242=(a242+a209);
   a209=(a018*a242);
@@ -1140,7 +1140,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a006*a019);
   a012=(a012*a009);
   a030=(a030+a012);
-  a012=4.4245093795500007e-01f;
+  a012=4.4245093795500001e-01f;
   a009=(a012*a017);
   a190=(a009*a004);
   a030=(a030+a190);
@@ -1174,7 +1174,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a006*a039);
   a071=(a069*a071);
   a054=(a054+a071);
-  a071=9.5815406777999990e-02f;
+  a071=9.5815406778000003e-02f;
   a076=(a071*a076);
   a054=(a054+a076);
   a073=(a075*a073);
@@ -1314,7 +1314,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a191=(a033*a028);
   a191=(a191*a059);
   a052=(a052+a191);
-  a191=-9.5815406777999990e-02f;
+  a191=-9.5815406778000003e-02f;
   a191=(a191*a055);
   a052=(a052+a191);
   a014=2.4171874999999998e-01f;
@@ -1766,7 +1766,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005+a026);
   a026=7.5537000000000000e-03f;
   a171=(a026*a015);
-  a003=-4.4245093795500007e-01f;
+  a003=-4.4245093795500001e-01f;
   a015=(a003*a015);
   a171=(a171+a015);
   a171=(a171+a015);

@@ -97,7 +97,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=1.8790000000000001e-01f;
   a003=arg[0]? arg[0][4] : 0;
   a004=cosf(a003);
-  a005=-4.8965888601467475e-12f;
+  a005=-4.8966192313216920e-12f;
   a006=arg[0]? arg[0][1] : 0;
   a007=sinf(a006);
   a008=(a005*a007);
@@ -110,7 +110,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=arg[0]? arg[0][2] : 0;
   a014=cosf(a013);
   a015=(a010*a014);
-  a016=4.8965888601467475e-12f;
+  a016=4.8966192313216920e-12f;
   a017=(a016*a006);
   a017=(a017-a007);
   a018=(a017*a009);
@@ -616,7 +616,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123+a127);
   a127=4.0949999999999997e-03f;
   a134=(a127*a040);
-  a171=1.9163081355599998e-01f;
+  a171=1.9163081355600001e-01f;
   a172=(a171*a040);
   a134=(a134-a172);
   a173=(a146*a032);
@@ -698,7 +698,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a122+a108);
   a108=(a122*a088);
   a145=(a145+a108);
-  a108=2.3500400000000004e+00f;
+  a108=2.3500399999999999e+00f;
   a084=(a108*a035);
   a177=(a084*a006);
   a145=(a145+a177);
@@ -706,7 +706,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a178=(a177*a031);
   a179=(a108*a027);
   a178=(a178-a179);
-  a180=8.8490187591000014e-01f;
+  a180=8.8490187591000002e-01f;
   a181=(a180*a031);
   a178=(a178-a181);
   a182=(a178*a010);
@@ -747,7 +747,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a026*a163);
   a145=(a145+a163);
   a163=(a122*a014);
-  a113=-4.7000800000000007e+00f;
+  a113=-4.7000799999999998e+00f;
   a184=(a113*a010);
   a185=(a184*a006);
   a163=(a163+a185);
@@ -3723,7 +3723,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a165=(a017*a165);
   a169=(a169+a165);
   a127=(a017*a127);
-  a165=1.8090239717110002e+00f;
+  a165=1.8090239717109999e+00f;
   a170=(a014*a170);
   a165=(a165+a170);
   a064=(a013*a064);

@@ -65,7 +65,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=4.8965888601467475e-12;
+  a00=4.8966192313216920e-12;
   a01=arg[0]? arg[0][1] : 0;
   a02=cos(a01);
   a03=(a00*a02);
@@ -84,7 +84,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=cos(a10);
   a12=1.8790000000000001e-01;
   a13=9.8100000000000005e+00;
-  a14=-4.8965888601467475e-12;
+  a14=-4.8966192313216920e-12;
   a15=(a14*a01);
   a15=(a15-a02);
   a16=(a13*a15);
@@ -240,7 +240,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a05);
   a19=(a19*a27);
   a08=(a08+a19);
-  a19=2.3053892400000006e+01;
+  a19=2.3053892399999999e+01;
   a19=(a19*a15);
   a19=(a08+a19);
   a15=4.2499999999999999e-01;

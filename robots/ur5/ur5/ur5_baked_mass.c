@@ -69,7 +69,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39;
   a00=1.2816210104175002e-01;
-  a01=4.8965888601467475e-12;
+  a01=4.8966192313216920e-12;
   a02=arg[0]? arg[0][1] : 0;
   a03=cos(a02);
   a04=(a01*a03);
@@ -100,7 +100,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=1.2168278100000001e-02;
   a12=(a12+a18);
   a18=(a11*a12);
-  a19=-4.8965888601467475e-12;
+  a19=-4.8966192313216920e-12;
   a20=(a19*a09);
   a20=(a20-a10);
   a21=arg[0]? arg[0][4] : 0;
@@ -193,7 +193,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a04*a05);
   a00=(a00+a05);
   a08=(a04*a08);
-  a05=1.8090239717110002e+00;
+  a05=1.8090239717109999e+00;
   a24=(a07*a24);
   a05=(a05+a24);
   a09=(a06*a09);
@@ -353,12 +353,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a21*a28);
   a21=(a21*a28);
   a00=(a00+a21);
-  a21=1.9163081355599998e-01;
+  a21=1.9163081355600001e-01;
   a21=(a00+a21);
   a28=4.0402113811874996e-01;
   a21=(a21+a28);
   a21=(a21+a12);
-  a12=8.8490187591000014e-01;
+  a12=8.8490187591000002e-01;
   a12=(a21+a12);
   a28=8.8522506249999988e-01;
   a12=(a12+a28);

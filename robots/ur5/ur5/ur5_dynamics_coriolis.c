@@ -99,7 +99,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a360, a361, a362, a363, a364, a365, a366, a367, a368, a369, a370, a371;
   casadi_real a372, a373, a374, a375;
   a000=-1.3585000000000000e-01;
-  a001=4.8965888601467475e-12;
+  a001=4.8966192313216920e-12;
   a002=arg[0]? arg[0][1] : 0;
   a003=cos(a002);
   a004=(a001*a003);
@@ -114,7 +114,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a000*a009);
   a010=arg[2]? arg[2][10] : 0;
   a011=(a000*a010);
-  a012=-4.8965888601467475e-12;
+  a012=-4.8966192313216920e-12;
   a002=(a012*a002);
   a002=(a002-a003);
   a003=arg[2]? arg[2][12] : 0;

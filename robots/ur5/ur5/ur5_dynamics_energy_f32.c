@@ -75,7 +75,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50;
   a00=5.0000000000000000e-01f;
-  a01=-4.8965888601467475e-12f;
+  a01=-4.8966192313216920e-12f;
   a02=arg[0]? arg[0][1] : 0;
   a03=sinf(a02);
   a04=(a01*a03);
@@ -86,7 +86,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a00*a06);
   a08=arg[2]? arg[2][14] : 0;
   a08=(a06*a08);
-  a09=4.8965888601467475e-12f;
+  a09=4.8966192313216920e-12f;
   a10=(a09*a02);
   a10=(a10-a03);
   a11=(a10*a05);

@@ -68,7 +68,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41;
-  a00=4.8965888601467475e-12f;
+  a00=4.8966192313216920e-12f;
   a01=arg[0]? arg[0][1] : 0;
   a02=cosf(a01);
   a03=(a00*a02);
@@ -85,7 +85,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07*a09);
   a10=arg[0]? arg[0][5] : 0;
   a11=cosf(a10);
-  a12=-4.8965888601467475e-12f;
+  a12=-4.8966192313216920e-12f;
   a13=(a12*a01);
   a13=(a13-a02);
   a14=arg[1]? arg[1][60] : 0;

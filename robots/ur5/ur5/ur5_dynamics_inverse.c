@@ -76,13 +76,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132, a133, a134, a135, a136, a137, a138;
-  a000=4.8965888601467475e-12;
+  a000=4.8966192313216920e-12;
   a001=arg[0]? arg[0][1] : 0;
   a002=cos(a001);
   a003=(a000*a002);
   a001=sin(a001);
   a003=(a003-a001);
-  a004=-4.8965888601467475e-12;
+  a004=-4.8966192313216920e-12;
   a005=(a004*a001);
   a005=(a005-a002);
   a006=arg[1]? arg[1][0] : 0;

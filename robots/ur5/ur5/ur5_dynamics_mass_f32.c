@@ -120,7 +120,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a23+a20);
   a01=(a01*a20);
   a00=(a00+a01);
-  a01=4.8965888601467475e-12f;
+  a01=4.8966192313216920e-12f;
   a20=arg[0]? arg[0][1] : 0;
   a24=cosf(a20);
   a25=(a01*a24);
@@ -168,7 +168,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a11);
   a39=(a39+a04);
   a42=(a33*a39);
-  a43=-4.8965888601467475e-12f;
+  a43=-4.8966192313216920e-12f;
   a44=(a43*a31);
   a44=(a44-a32);
   a45=arg[1]? arg[1][37] : 0;

@@ -138,14 +138,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][58]=a00;
   if (res[0]!=0) res[0][59]=a00;
   a02=-1.3585000000000000e-01f;
-  a03=4.8965888601467475e-12f;
+  a03=4.8966192313216920e-12f;
   a04=arg[0]? arg[0][1] : 0;
   a05=cosf(a04);
   a06=(a03*a05);
   a04=sinf(a04);
   a06=(a06-a04);
   a07=(a02*a06);
-  a08=-4.8965888601467475e-12f;
+  a08=-4.8966192313216920e-12f;
   a09=(a08*a04);
   a09=(a09-a05);
   a10=arg[3]? arg[3][0] : 0;

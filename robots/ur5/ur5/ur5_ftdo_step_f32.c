@@ -124,13 +124,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237, a238, a239;
   casadi_real a240;
   a000=arg[7]? arg[7][0] : 0;
-  a001=4.8965888601467475e-12f;
+  a001=4.8966192313216920e-12f;
   a002=arg[0]? arg[0][1] : 0;
   a003=cosf(a002);
   a004=(a001*a003);
   a005=sinf(a002);
   a004=(a004-a005);
-  a006=-4.8965888601467475e-12f;
+  a006=-4.8966192313216920e-12f;
   a007=(a006*a005);
   a007=(a007-a003);
   a008=arg[1]? arg[1][0] : 0;
