@@ -12,6 +12,7 @@ _COMMANDS = {
     "simulate": "experiments",
     "compare": "experiments",
     "export": "export",
+    "pil": "pil.cli",
     "bench": "bench",
     "campaign": "campaign.cli",
     "verdicts": "verdicts.collect",

@@ -77,11 +77,12 @@ def _decimate(traj: Trajectory, k: int) -> Trajectory:
                    dt=traj.dt * k, dqd=None if traj.dqd is None else traj.dqd[sl])
 
 
-def write_csv(traj: Trajectory, path: Path) -> None:
-    """trajectory.csv (tau: the applied torque); ``path`` is a staging path (runtime.files)."""
+def write_csv(traj: Trajectory, path: Path, extra: list[tuple[str, np.ndarray]] = ()) -> None:
+    """trajectory.csv (tau: the applied torque); ``path`` is a staging path (runtime.files);
+    ``extra``: more per-joint blocks (name, rows x n) after the others."""
     n = traj.q.shape[1]
     blocks = [("q", traj.q), ("dq", traj.dq), ("qd", traj.qd), ("tau", traj.tau), ("s", traj.s),
-              ("D", traj.D), ("D_hat", traj.D_hat)] + ([("k3", traj.k3)] if traj.k3 is not None else [])
+              ("D", traj.D), ("D_hat", traj.D_hat)] + ([("k3", traj.k3)] if traj.k3 is not None else []) + list(extra)
     header = ["t"] + [f"{name}{j + 1}" for name, _ in blocks for j in range(n)]
     data = np.column_stack([traj.t] + [b for _, b in blocks])
     with open(path, "w", newline="") as f:

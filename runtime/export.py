@@ -192,22 +192,50 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     decision on actuator limits. Raises ValueError (one line, naming the option) on bad input.
     """
     say = progress or (lambda msg: None)
-    if precision not in PRECISIONS:
-        raise ValueError(f"--precision must be float or double (got {precision!r})")
+    check_precision_name(precision)
     scen = scenario.load(scenario_path, overrides, robot=robot)
-    rob, model = scen.robot, scen.robot.name
-    origin = "generated" if rob.is_package else rob.root.name        # provenance, without machine paths
-    ids = rob.controllers
-    if not ids:
-        raise ValueError(f"--robot: model {model} has no generated controllers")
-    if controller not in ids:
-        raise ValueError(f"--controller must be one of {', '.join(ids)} (got {controller!r})")
+    check_controller(scen, controller)
     stage = files.Staged(out, MARKER, force, {"generator": "ftsmc export", "controller": controller,
-                                              "precision": precision, "baked": bake_params, "model": model})
+                                              "precision": precision, "baked": bake_params, "model": scen.robot.name})
     out = stage.folder
     if require_limits and not scen.limits_set:
         raise ValueError('limits.tau_max is not set: firmware needs actuator limits (N m per joint), e.g. '
                          '--set "limits.tau_max=[50.0, 50.0]" (inf: no limit on that joint)')
+    bundle = bundle_files(scen, controller, precision, bake_params, say)
+    with stage:
+        for rel, data in bundle.items():
+            stage.write(rel, data)
+    tau_max_c = ", ".join("INFINITY" if math.isinf(v) else _c_real(v, precision) for v in scen.tau_max)
+    say(f"wrote {out}/ ({controller}, {precision}, {'baked' if bake_params else 'runtime'} parameters, "
+        f"tau_max = [{tau_max_c}])")
+    if all(math.isinf(v) for v in scen.tau_max):
+        say("note: no actuator limit (FTSMC_TAU_MAX = INFINITY): the step can command any torque")
+    return out
+
+
+def check_precision_name(precision: str) -> None:
+    if precision not in PRECISIONS:
+        raise ValueError(f"--precision must be float or double (got {precision!r})")
+
+
+def check_controller(scen: scenario.Scenario, controller: str) -> None:
+    """The scenario's model has generated controllers, ``controller`` among them."""
+    ids = scen.robot.controllers
+    if not ids:
+        raise ValueError(f"--robot: model {scen.robot.name} has no generated controllers")
+    if controller not in ids:
+        raise ValueError(f"--controller must be one of {', '.join(ids)} (got {controller!r})")
+
+
+def bundle_files(scen: scenario.Scenario, controller: str, precision: str, bake_params: bool,
+                 progress=None) -> dict[str, str]:
+    """Every file of the bundle (relative path -> text), rendered and checked, nothing written:
+    what :func:`export_bundle` writes, and what ``ftsmc pil`` builds."""
+    say = progress or (lambda msg: None)
+    check_precision_name(precision)
+    check_controller(scen, controller)
+    rob, model = scen.robot, scen.robot.name
+    origin = "generated" if rob.is_package else rob.root.name        # provenance, without machine paths
     values = scen.controller_values(controller)
     step_e, init_e = rob.function(f"{controller}_step"), rob.function(f"{controller}_init")
     p = param_vector(step_e, values)
@@ -278,14 +306,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
     bundle["example/main.c"] = render(template("main.c.in"), {**vals, **example_values(scen, precision)})
     for name, rel in _STATIC.items():
         bundle[rel] = template(name)
-    with stage:
-        for rel, data in bundle.items():
-            stage.write(rel, data)
-    say(f"wrote {out}/ ({controller}, {precision}, {'baked' if bake_params else 'runtime'} parameters, "
-        f"tau_max = [{tau_max_c}])")
-    if all(math.isinf(v) for v in tau_max):
-        say("note: no actuator limit (FTSMC_TAU_MAX = INFINITY): the step can command any torque")
-    return out
+    return bundle
 
 
 def bundle_digest(folder: Path) -> str:

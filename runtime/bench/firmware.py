@@ -257,10 +257,11 @@ def parse_output(text: str, precision: str) -> dict:
 
 # --- build and run -----------------------------------------------------------------------------
 def make(bundle: Path, target: str, main: Path, build: str, extra_cflags: str = "-Werror",
-         core: str = "m4f") -> subprocess.CompletedProcess:
-    """``make target`` in the bundle with MAIN, BUILD and CORE; raises with the compiler output on failure."""
+         core: str = "m4f", extra_src: str = "") -> subprocess.CompletedProcess:
+    """``make target`` in the bundle with MAIN, BUILD, CORE (and EXTRA_SRC); raises with the
+    compiler output on failure."""
     cmd = ["make", "-C", str(bundle), target, f"MAIN={main}", f"BUILD={build}", f"EXTRA_CFLAGS={extra_cflags}",
-           f"CORE={core}"]
+           f"CORE={core}"] + ([f"EXTRA_SRC={extra_src}"] if extra_src else [])
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")

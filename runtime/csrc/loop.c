@@ -145,3 +145,38 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
     }
     return 0;
 }
+
+/* The same plant and reference one period at a time, for `ftsmc pil` (runtime/pil/world.py),
+ * so that a firmware in the loop meets exactly the plant of the loop above. */
+
+/* qd, dqd, ddqd at t = k h, as ftsmc_closed_loop computes them. */
+void ftsmc_reference(int k, double h, int Kr, const double *ref, double *qd, double *dqd, double *ddqd) {
+    sines(Kr, ref, k * h, qd, dqd, ddqd);
+}
+
+/* The lumped disturbance the log holds at sample k: q''_true - q''_nominal at (q, dq, tau). */
+int ftsmc_lumped(int k, double h, const double *q, const double *dq, const double *tau, const double *p_nom,
+                 const double *p_plant, const double *p_fric, int Kd, const double *dist, double *D) {
+    double td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    int i;
+    memset(zero_f, 0, sizeof zero_f);
+    zero_f[NQ] = 1.0;
+    sines(Kd, dist, k * h, td, 0, 0);
+    for (i = 0; i < NQ; ++i) tt[i] = tau[i] + td[i];
+    if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, tau, p_nom, zero_f, a_nom)) return 1;
+    for (i = 0; i < NQ; ++i) D[i] = a_true[i] - a_nom[i];
+    return 0;
+}
+
+/* One period [k h, (k + 1) h] of the true plant with tau held (RK4, the stage times above). */
+int ftsmc_plant_period(int k, double h, double *q, double *dq, const double *tau, const double *p_plant,
+                       const double *p_fric, int Kd, const double *dist) {
+    double td[NQ], td_half[NQ], td_next[NQ];
+    const double *stages[4];
+    double t = k * h;
+    stages[0] = td; stages[1] = stages[2] = td_half; stages[3] = td_next;
+    sines(Kd, dist, t, td, 0, 0);
+    sines(Kd, dist, t + 0.5 * h, td_half, 0, 0);
+    sines(Kd, dist, (k + 1) * h, td_next, 0, 0);
+    return plant_rk4(h, q, dq, tau, p_plant, p_fric, stages);
+}

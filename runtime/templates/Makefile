@@ -9,6 +9,7 @@
 # CORE=m4f (default): Cortex-M4F, single-precision FPU (fpv4-sp-d16), QEMU board mps2-an386.
 # CORE=m7:            Cortex-M7, double-precision FPU (fpv5-d16), QEMU board mps2-an500.
 # Variables: MAIN=program.c  BUILD=folder  CORE=m4f|m7  OPT=-O2  EXTRA_CFLAGS=-Werror  HOST_CC  ARM_PREFIX
+#            EXTRA_SRC=more.c (more sources for both builds, e.g. `ftsmc pil`'s board/board_pil.c)
 
 MAIN ?= example/main.c
 BUILD ?= build
@@ -35,16 +36,18 @@ ARM_CFLAGS = $(CFLAGS) $(ARM_ARCH) -ffunction-sections -fdata-sections
 ARM_LDFLAGS = $(ARM_ARCH) -T board/mps2.ld -nostartfiles --specs=nano.specs -Wl,--gc-sections
 
 SRC = $(wildcard src/*.c)
-HDR = include/ftsmc.h board/board.h $(wildcard src/*.h)
-ARM_OBJ = $(patsubst src/%.c,$(BUILD)/arm/%.o,$(SRC)) $(BUILD)/arm/board_mps2.o $(BUILD)/arm/main.o
+EXTRA_SRC ?=
+HDR = include/ftsmc.h $(wildcard board/*.h) $(wildcard src/*.h)
+ARM_OBJ = $(patsubst src/%.c,$(BUILD)/arm/%.o,$(SRC)) $(BUILD)/arm/board_mps2.o $(BUILD)/arm/main.o \
+    $(patsubst %.c,$(BUILD)/arm/extra/%.o,$(EXTRA_SRC))
 
 .PHONY: all host arm run-host run-qemu size clean
 all: host arm
 
 host: $(BUILD)/host/ftsmc_example
-$(BUILD)/host/ftsmc_example: $(SRC) board/board_host.c $(MAIN) $(HDR)
+$(BUILD)/host/ftsmc_example: $(SRC) board/board_host.c $(EXTRA_SRC) $(MAIN) $(HDR)
 	@mkdir -p $(@D)
-	$(HOST_CC) $(CFLAGS) -o $@ $(SRC) board/board_host.c $(MAIN) -lm
+	$(HOST_CC) $(CFLAGS) -o $@ $(SRC) board/board_host.c $(EXTRA_SRC) $(MAIN) -lm
 
 arm: $(BUILD)/arm/ftsmc_example.elf
 $(BUILD)/arm/ftsmc_example.elf: $(ARM_OBJ) board/mps2.ld
@@ -58,6 +61,9 @@ $(BUILD)/arm/board_mps2.o: board/board_mps2.c board/board.h
 $(BUILD)/arm/main.o: $(MAIN) $(HDR)
 	@mkdir -p $(@D)
 	$(ARM_CC) $(ARM_CFLAGS) -c -o $@ $(MAIN)
+$(BUILD)/arm/extra/%.o: %.c $(HDR)
+	@mkdir -p $(@D)
+	$(ARM_CC) $(ARM_CFLAGS) -c -o $@ $<
 
 run-host: host
 	$(BUILD)/host/ftsmc_example
