@@ -77,9 +77,9 @@ def _decimate(traj: Trajectory, k: int) -> Trajectory:
                    dt=traj.dt * k, dqd=None if traj.dqd is None else traj.dqd[sl])
 
 
-def write_csv(traj: Trajectory, path: Path, extra: list[tuple[str, np.ndarray]] = ()) -> None:
+def write_csv(traj: Trajectory, path: Path, extra: list[tuple[str, np.ndarray]] = (), fmt: str = ".10g") -> None:
     """trajectory.csv (tau: the applied torque); ``path`` is a staging path (runtime.files);
-    ``extra``: more per-joint blocks (name, rows x n) after the others."""
+    ``extra``: more per-joint blocks (name, rows x n) after the others; ``fmt``: of every value."""
     n = traj.q.shape[1]
     blocks = [("q", traj.q), ("dq", traj.dq), ("qd", traj.qd), ("tau", traj.tau), ("s", traj.s),
               ("D", traj.D), ("D_hat", traj.D_hat)] + ([("k3", traj.k3)] if traj.k3 is not None else []) + list(extra)
@@ -88,7 +88,7 @@ def write_csv(traj: Trajectory, path: Path, extra: list[tuple[str, np.ndarray]] 
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
-        w.writerows([f"{v:.10g}" for v in row] for row in data)       # streamed, row by row
+        w.writerows([format(v, fmt) for v in row] for row in data)    # streamed, row by row
 
 
 def _fmt(v) -> str:

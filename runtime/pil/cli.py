@@ -58,6 +58,7 @@ def run(args) -> int:
     cases = list(range(1, ncase + 1)) if args.case == "all" else [_case(args.case, ncase)]
     for case in cases:
         problem(scen, args.controller, case)        # the controller exists and its gains hold
+    firmware.require_tools()
     stage = files.Staged(args.out, MARKER, args.force, {"generator": "ftsmc pil", "controller": args.controller,
                                                         "precision": args.precision, "core": args.core})
     with stage, tempfile.TemporaryDirectory(prefix="ftsmc-pil-") as tmp:
@@ -104,14 +105,14 @@ def one_case(args, scen, case, stage, sub, work, elf, host, sizes, clock, veloci
     entries = {"engine": plant.engine, "model": prob.model, "entries": plant.entries()}
     traj, twin_traj = report.trajectory(prob, run, case, entries), report.trajectory(prob, twin, case, entries)
     m, m_twin = report.run_metrics(scen, args.controller, traj), report.run_metrics(scen, args.controller, twin_traj)
-    equiv = report.equivalence(args.controller, traj, twin_traj, m, m_twin, prob.h)
+    equiv = report.equivalence(args.controller, args.precision, traj, twin_traj, m, m_twin, prob.h)
     machine = firmware.CORES[args.core][0]
     info = report.pil_json(core=args.core, machine=machine, cpu=firmware.NAMES[args.core], precision=args.precision,
                            baked=args.bake, controller=args.controller, model=prob.model, case=case,
                            plant=plant.engine, prob=prob, counts=counts, sizes=sizes, clock_mhz=clock, run=run,
                            equiv=equiv)
     write_csv(traj, stage.path(sub + "trajectory.csv"),
-              [("qm", run.qm), ("dqm", run.dqm), ("tau_cmd", run.tau_cmd)])
+              [("qm", run.qm), ("dqm", run.dqm), ("tau_cmd", run.tau_cmd)], ".17g")   # exact: recomputable
     stage.write(sub + "metrics.json", files.json_text(m))
     stage.write(sub + "plant.json", files.json_text(entries))
     stage.write(sub + "pil.json", files.json_text(info))

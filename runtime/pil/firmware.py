@@ -52,17 +52,24 @@ def _make(bundle: Path, target: str, out: Path, core: str = "m4f") -> None:
     try:
         fb.make(bundle, target, Path(MAIN), str(out), "-Werror", core, EXTRA_SRC)
     except RuntimeError as e:
-        detail = next((ln.strip() for ln in str(e).splitlines() if "error" in ln.lower() and "make" not in ln), "")
+        detail = next((ln.strip() for ln in str(e).splitlines() if re.search(r"\berror:", ln)), "")
         raise build.BuildError(f"the bundle failed to build (make {target} CORE={core}){': ' + detail if detail else ''}") from None
 
 
-def build_arm(bundle: Path, work: Path, core: str) -> Path:
-    """The firmware ELF for ``core`` (the Makefile's arm target, -Werror)."""
-    missing = [t for t in ("make", "arm-none-eabi-gcc", "arm-none-eabi-objdump", "arm-none-eabi-size")
+def require_tools() -> None:
+    """Every program a PIL run needs, before any work (one line naming the missing ones)."""
+    if shutil.which("qemu-system-arm") is None:
+        raise build.BuildError("ftsmc pil needs qemu-system-arm on PATH (apt-get install qemu-system-arm)")
+    missing = [t for t in ("make", "arm-none-eabi-gcc", "arm-none-eabi-objdump", "arm-none-eabi-size", "arm-none-eabi-nm")
                if shutil.which(t) is None]
     if missing:
         raise build.BuildError(f"ftsmc pil needs {', '.join(missing)} on PATH (apt-get install make gcc-arm-none-eabi "
                                f"libnewlib-arm-none-eabi)")
+    build.compiler()
+
+
+def build_arm(bundle: Path, work: Path, core: str) -> Path:
+    """The firmware ELF for ``core`` (the Makefile's arm target, -Werror)."""
     _make(bundle, "arm", work / f"arm-{core}", core)
     return fb.arm_elf(bundle, str(work / f"arm-{core}"))
 
@@ -100,8 +107,6 @@ def plugin() -> Path:
 
 def qemu_command(core: str, elf: Path, counts: Path) -> list[str]:
     """qemu-system-arm on the core's board, semihosting on, the counting plugin loaded."""
-    if shutil.which("qemu-system-arm") is None:
-        raise build.BuildError("ftsmc pil needs qemu-system-arm on PATH (apt-get install qemu-system-arm)")
     start, end = step_bounds(elf)
     return fb.qemu(core) + ["-kernel", str(elf), "-plugin",
                             f"{plugin()},start={start:#x},end={end:#x},out={counts}"]

@@ -50,8 +50,11 @@ def _compare(a: list, b: list, slack: float = 0.0) -> dict:
     return {"pil": a, "host": b, "max_rel_diff": rel, "within": ok}
 
 
-def equivalence(controller: str, pil: Trajectory, host: Trajectory, m_pil: dict, m_host: dict, h: float) -> dict:
-    """SPEC §13's comparison of a PIL run with the host C loop of the same sources."""
+def equivalence(controller: str, precision: str, pil: Trajectory, host: Trajectory, m_pil: dict, m_host: dict,
+                h: float) -> dict:
+    """SPEC §13's comparison of a PIL run with the host C loop of the same sources: q within
+    EQUAL_Q over the horizon (double, laws without a sign function; else reported, not required),
+    settling, peak torque and tracking RMS within EQUAL_REL (every law and precision)."""
     dq = np.abs(pil.q - host.q).max(axis=1)
     over = np.nonzero(dq > EQUAL_Q)[0]
     first = None if not len(over) else {"sample": int(over[0]), "t": float(pil.t[over[0]])}
@@ -61,9 +64,10 @@ def equivalence(controller: str, pil: Trajectory, host: Trajectory, m_pil: dict,
            "settling_time": _compare(m_pil["settling_time"], m_host["settling_time"], 2 * h),
            "peak_tau": _compare(m_pil["peak_tau"], m_host["peak_tau"]),
            "tracking_rms": _compare(m_pil["tracking_rms"], m_host["tracking_rms"]),
-           "sign_function": controller in SIGN_LAWS}
+           "sign_function": controller in SIGN_LAWS,
+           "q_bound_applies": precision == "double" and controller not in SIGN_LAWS}
     within = all(out[k]["within"] for k in ("settling_time", "peak_tau", "tracking_rms"))
-    out["holds"] = bool(within and (out["sign_function"] or first is None))
+    out["holds"] = bool(within and (not out["q_bound_applies"] or first is None))
     return out
 
 
