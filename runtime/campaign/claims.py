@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy import stats
 
-from ..verdicts import censored, dominance, fixed_time, paired
+from ..verdicts import censored, dominance, fixed_time, ideal_loop, paired
 from ..verdicts.rules import above, claim, combine, fmt, smallest, tol_text
 from . import summary
 from .execute import worst
@@ -24,7 +24,7 @@ def campaign_claims(camp: Campaign, rows, per: dict) -> list[dict]:
     """The claims of ``camp`` from its ``rows`` and ``per`` (summary's per-controller statistics)."""
     out = []
     if "scaling" in camp.figures and summary.sweep_key(camp) == "c":
-        out += _fixed_time(camp, per)
+        out += _fixed_time(camp, rows, per)
     if "ecdf" in camp.figures and "proposed" in per:
         out += [_fastest(camp, rows), _late_exits(camp, rows)]
     if "pareto" in camp.figures and "proposed" in per and camp.grid:
@@ -47,20 +47,45 @@ def limited(camp: Campaign) -> bool:
     return any(math.isfinite(v) for v in camp.scenario.tau_max)
 
 
-def _fixed_time(camp: Campaign, per: dict) -> list[dict]:
+def _fixed_time(camp: Campaign, rows, per: dict) -> list[dict]:
     lim = limited(camp)
-    curves = {c: ([p["c"] for p in per[c]["sweep"]],
-                  [math.nan if p["settling_worst"] is None else p["settling_worst"] for p in per[c]["sweep"]])
-              for c in per}
-    res = fixed_time.judge(curves, _horizon(camp), camp.base["h"], lim)
+    H = _horizon(camp)
+    if lim:
+        curves = {c: ([p["c"] for p in per[c]["sweep"]],
+                      [math.nan if p["settling_worst"] is None else p["settling_worst"] for p in per[c]["sweep"]])
+                  for c in per}
+        res = fixed_time.judge(curves, H, camp.base["h"], lim)
+    else:
+        res = fixed_time.judge_scaling(direction_curves(camp, rows), ideal_sweep(camp), H, camp.base["h"])
     id_ = "fixed_time_limited" if lim else "fixed_time"
     text = ("{c}: with torque limits, settling time against c (practical effect; no law is fixed-time)" if lim
             else "{c}: settling time levels off as the initial error c grows (fixed time)")
     out = []
     for c, (v, stat, why) in res.items():
-        Ts = ", ".join(f"{fmt(x, 3)}: {fmt(_t(t, _horizon(camp)), 3)}" for x, t in zip(stat["c"], stat["T"]))
+        pts = per[c]["sweep"]
+        if lim:
+            pts = [p for p in pts if p["c"] >= max(q["c"] for q in pts) / 10 * (1 - 1e-9)]
+        Ts = ", ".join(f"{fmt(p['c'], 3)}: {fmt(_t(p['settling_worst'], H), 3)}" for p in pts)
         out.append(_mk(camp, id_, c, v, stat, text.format(c=c), f"{why}; worst T (s) at c (rad) {Ts}"))
     return out
+
+
+def direction_curves(camp: Campaign, rows) -> dict:
+    """{controller: (c values, [[worst-joint settling time of each draw] per c])}, NaN = not settled."""
+    out = {}
+    for c in camp.controllers:
+        r = rows[rows.controller == c].sort_values("run")
+        T = worst(r, "settling_time")
+        cs = sorted(set(r["c"].tolist()))
+        by = {(x, s): t for x, s, t in zip(r["c"].tolist(), r["sample"].tolist(), T.tolist())}
+        out[c] = (cs, [[by[(x, s)] for s in range(camp.samples)] for x in cs])
+    return out
+
+
+def ideal_sweep(camp: Campaign) -> dict:
+    """The ideal per-joint loop (runtime.verdicts.ideal_loop) of the campaign's laws at its gains."""
+    return ideal_loop.sweep({c: camp.scenario.controller_values(c) for c in camp.controllers},
+                            tol=camp.base.get("settle_tol", 1e-3))
 
 
 def _t(v, horizon):

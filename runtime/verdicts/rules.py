@@ -13,7 +13,7 @@ import math
 TIE_TOL = 0.01
 """Relative tie tolerance (1 %): a difference in the fourth digit is not a win."""
 
-VERDICTS = ("yes", "no", "tie", "inconclusive", "partly")
+VERDICTS = ("yes", "no", "tie", "inconclusive", "partly", "cannot be told apart")
 
 
 def ties(a: float, b: float, tol: float = TIE_TOL) -> bool:
