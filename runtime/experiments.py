@@ -223,7 +223,7 @@ def run_compare(args) -> int:
         print("\n".join(md + st))
         ev = section4.evidence(runs, scen, args.case)
         stage.write("evidence.json", files.json_text(ev))
-        claims = section4.claims(table, ev)
+        claims = section4.claims(table, ev, scen.tau_max)
         stage.write("verdicts.json", files.json_text({"claims": claims}))
         stage.write("verdicts.md", verdicts.table(claims))
         print("\n" + verdicts.table(claims), end="")

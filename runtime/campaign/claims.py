@@ -14,7 +14,7 @@ import numpy as np
 from scipy import stats
 
 from ..verdicts import censored, dominance, fixed_time, ideal_loop, paired
-from ..verdicts.rules import above, claim, combine, fmt, smallest, tol_text
+from ..verdicts.rules import MIN_SAMPLES, above, claim, combine, fmt, smallest, tol_text
 from . import summary
 from .execute import worst
 from .spec import Campaign
@@ -103,15 +103,14 @@ def _fastest(camp: Campaign, rows) -> dict:
     stat, words, verdicts = {}, [], []
     for metric, x in (("settling_time", tol), ("settling_time_1e-2", 1e-2)):
         T = {c: _times(camp, rows, c, metric) for c in camp.controllers}
-        against = {c: paired.compare(T["proposed"], T[c], H, h) for c in camp.controllers if c != "proposed"}
-        v = combine([paired.OUTCOME_VERDICT[r["outcome"]] for r in against.values()])
+        v, against = paired.versus(T, H, h)
         verdicts.append(v)
         stat[tol_text(x)] = {"verdict": v, "against": against,
                           "summary": {c: censored.summary(T[c], H) for c in camp.controllers}}
         words.append(f"at {tol_text(x)} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
     return _mk(camp, "fastest_settling", "proposed", combine(verdicts), {"samples": camp.n_runs, "thresholds": stat},
-               f"settles faster than every other law (paired over {camp.n_runs} samples: median "
-               "T_proposed/T_other, 95 % bootstrap interval)", "; ".join(words))
+               f"settles faster than every other law ({paired.method_text(camp.n_runs, len(camp.controllers) - 1)})",
+               "; ".join(words))
 
 
 def _late_exits(camp: Campaign, rows) -> dict:
@@ -133,6 +132,8 @@ def _late_exits(camp: Campaign, rows) -> dict:
         if late.any() and (~late).any():
             p = float(stats.mannwhitneyu(x[late], x[~late]).pvalue)
             assoc[key] = {"late_median": float(np.median(x[late])), "other_median": float(np.median(x[~late])), "p": p}
+    for k, ph in paired.holm({k: a["p"] for k, a in assoc.items()}).items():
+        assoc[k]["p_holm"] = ph
     strong = sorted(assoc, key=lambda k: assoc[k]["p"])[:3]
     stat = {"half": half, "fraction": frac, "late": {c: int(v.sum()) for c, v in late_of.items()},
             "proposed_inputs": assoc}
@@ -140,13 +141,20 @@ def _late_exits(camp: Campaign, rows) -> dict:
                "higher tracking accuracy: fewest late exits from the settling band",
                "share of runs settled to 1e-2 rad by " f"{half:g} s but outside 1e-3 rad after it: "
                + ", ".join(f"{c} {100 * f:.1f} %" for c, f in frac.items())
-               + "; proposed's late runs against the others (median, Mann-Whitney p): "
-               + ", ".join(f"{k} {assoc[k]['late_median']:.3g} vs {assoc[k]['other_median']:.3g} (p = {assoc[k]['p']:.2g})"
+               + (f"; proposed's late runs against the others (median, Mann-Whitney p Holm-adjusted over the {len(assoc)} "
+                  "sampled inputs): " if assoc else "; the proposed law has no late runs (or only late runs) to compare")
+               + ", ".join(f"{k} {assoc[k]['late_median']:.3g} vs {assoc[k]['other_median']:.3g} (p = {assoc[k]['p_holm']:.2g})"
                            for k in strong))
 
 
 def _pareto(camp: Campaign, per: dict) -> dict:
     H = _horizon(camp)
+    lim = sorted(set(camp.scenario.tau_max))
+    if len(lim) > 1:
+        raise NotImplementedError("not yet: a pareto campaign on joints with different torque limits (the peak "
+                                  "torque would have to be a share of each joint's limit)")
+    measure = ("peak torque = max over joints of peak abs(tau), N m" + (f" (every joint's limit is {lim[0]:g} N m, so "
+               "this orders points as the share of the limit does)" if math.isfinite(lim[0]) else " (no limits)"))
     pts = {c: [(p["peak_tau"], math.inf if p["settling_worst"] is None else p["settling_worst"]) for p in per[c]["sweep"]
                if p["peak_tau"] is not None] for c in per}
     claimed = dominance.front(pts["proposed"])
@@ -163,8 +171,8 @@ def _pareto(camp: Campaign, per: dict) -> dict:
                       for d in hits[:6])
     return _mk(camp, "pareto", "proposed", "no" if hits else "yes", stat,
                "no other law reaches a lower worst settling time at the same or lower peak torque",
-               f"front points of proposed dominated by {', '.join(laws) or 'none'} ({len(hits)} pairs, 1 % tolerance)"
-               + (f": {words}" if words else ""))
+               f"{measure}; front points of proposed dominated by {', '.join(laws) or 'none'} ({len(hits)} pairs, "
+               "1 % tolerance)" + (f": {words}" if words else ""))
 
 
 def _observers(camp: Campaign, per: dict) -> list[dict]:
@@ -174,10 +182,18 @@ def _observers(camp: Campaign, per: dict) -> list[dict]:
     claimed = dominance.front(pts["proposed"])
     hits = dominance.beaten(claimed, {c: dominance.front(v) for c, v in pts.items() if c != "proposed"})
     laws = sorted({d["law"] for d in hits}, key=list(per).index)
-    return [_mk(camp, "observer_accuracy", "proposed", smallest(at1, "proposed"), {"observer_rms_at_default": at1},
+    n = camp.samples
+    few = n < MIN_SAMPLES
+    note = (f"; {n} runs per observer and grid point (medians of observer RMS error and chattering_hp): fewer than "
+            f"the {MIN_SAMPLES} a yes/no needs" if few else f"; medians over {n} runs per grid point")
+    return [_mk(camp, "observer_accuracy", "proposed", "inconclusive" if few else smallest(at1, "proposed"),
+                {"observer_rms_at_default": at1, "samples": n, "min_samples": MIN_SAMPLES},
                 "at the default gains the AFTDO has the smallest observer RMS error",
-                ", ".join(f"{c} {fmt(v)}" for c, v in at1.items())),
-            _mk(camp, "observer_tradeoff", "proposed", "no" if hits else "yes",
-                {"objectives": ["chattering_hp", "observer_rms"], "front": [list(p) for p in claimed], "dominated_by": hits},
+                "observer RMS error (rad/s², median) at the default gains: "
+                + ", ".join(f"{c} {fmt(v)}" for c, v in at1.items()) + note),
+            _mk(camp, "observer_tradeoff", "proposed", "inconclusive" if few else ("no" if hits else "yes"),
+                {"objectives": ["chattering_hp", "observer_rms"], "front": [list(p) for p in claimed], "dominated_by": hits,
+                 "samples": n, "min_samples": MIN_SAMPLES},
                 "no other observer is more accurate at no more chattering than the AFTDO somewhere on its sweep",
-                f"AFTDO front points dominated by {', '.join(laws) or 'none'} ({len(hits)} pairs, 1 % tolerance)")]
+                f"AFTDO front points (chattering_hp N m, observer RMS rad/s²) dominated by {', '.join(laws) or 'none'} "
+                f"({len(hits)} pairs, 1 % tolerance)" + note)]

@@ -134,6 +134,9 @@ def summarize(camp: Campaign, rows) -> dict:
             f"{int((ratio[defined] <= 1).all(1).sum())}/{int(defined.sum())}",
             "reach_ratio_max": float(ratio[defined].max()) if defined.any() else None,
         }
+        lim = np.asarray(camp.scenario.tau_max, float)
+        if np.isfinite(lim).all() and len(set(lim.tolist())) > 1:      # joints' limits differ: the share matters
+            per[c]["peak_share"] = _stats((r[joint_columns(r, "peak_tau")].to_numpy(float) / lim).max(1))
         if camp.grid:
             per[c]["sweep"] = per_point(camp, rows, c)
     out = {"name": camp.name, "runs": int(len(rows)), "horizon": horizon, "controllers": per, "sweep": sweep_key(camp)}
@@ -143,21 +146,23 @@ def summarize(camp: Campaign, rows) -> dict:
 
 def markdown(camp: Campaign, s: dict) -> str:
     H = s["horizon"]
+    share = any("peak_share" in p for p in s["controllers"].values())
     lines = [f"# Campaign {camp.name}", "", camp.description.strip(), "",
              f"{s['runs']} runs ({camp.n_runs} per controller, seed {camp.seed}). Settling time: worst joint, "
              f"abs(e1) <= 1e-3 rad from then on; a run not settled by the horizon H = {H:g} s (or diverged) is "
              "censored there: quantiles are Kaplan-Meier estimates, '> H' beyond the last settled run.", "",
              "| controller | runs | diverged | censored | settling median | p90 | max | at 1e-2 rad: censored | median "
              "| p90 | max | peak abs(tau) median | max | chattering_hp median | observer_rms median | min rho "
-             "| reach bound met (rescaled) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| reach bound met (rescaled) |" + (" peak abs(tau_i)/tau_max,i median | max |" if share else ""),
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if share else "")]
     for c, p in s["controllers"].items():
         st, pt, s2 = p["settling_time"], p["peak_tau"], p["settling_time_1e-2"]
         lines.append(f"| {c} | {p['runs']} | {p['diverged']} | {st['censored']} | {fmt(st['median'])} | "
                      f"{fmt(st['p90'])} | {fmt(st['max'])} | {s2['censored']} | {fmt(s2['median'])} | {fmt(s2['p90'])} | "
                      f"{fmt(s2['max'])} | {fmt(pt['median'])} | {fmt(pt['max'])} | "
                      f"{fmt(p['chattering_hp']['median'])} | {fmt(p['observer_rms']['median'])} | "
-                     f"{fmt(p['min_rho'])} | {p['reach_bound_met'] or 'n/a'} |")
+                     f"{fmt(p['min_rho'])} | {p['reach_bound_met'] or 'n/a'} |"
+                     + (f" {100 * p['peak_share']['median']:.1f} % | {100 * p['peak_share']['max']:.1f} % |" if share else ""))
     key = s["sweep"]
     if key:
         obs = "observers" in camp.figures

@@ -46,8 +46,20 @@ def campaign_folders(root: Path) -> list[Path]:
 
 
 def compare_claims(folder: Path) -> list[dict]:
-    """The claims of one ``ftsmc compare`` output folder, from its metrics.json and evidence.json."""
-    return section4.claims(_json(folder / "metrics.json"), _json(folder / "evidence.json"))
+    """The claims of one ``ftsmc compare`` output folder, from its metrics.json and evidence.json
+    (and the torque limits of its robot's scenario)."""
+    ev = _json(folder / "evidence.json")
+    return section4.claims(_json(folder / "metrics.json"), ev, torque_limits(ev.get("robot")))
+
+
+def torque_limits(robot: str | None):
+    """The torque limits of a robot's shipped scenario (the paper's arm: the default scenario's)."""
+    from .. import scenario
+    try:
+        scen = scenario.load() if robot in (None, "arm2pm") else scenario.load(robot=robot)
+    except (ValueError, OSError) as e:
+        raise VerdictsError(f"the scenario of robot {robot!r}: {e}") from None
+    return scen.tau_max
 
 
 def campaign_claims(folder: Path) -> list[dict]:

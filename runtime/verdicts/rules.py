@@ -13,6 +13,11 @@ import math
 TIE_TOL = 0.01
 """Relative tie tolerance (1 %): a difference in the fourth digit is not a win."""
 
+MIN_SAMPLES = 8
+"""Samples (draws, cases) a yes/no resting on a statistic over samples needs (docs/verdicts.md):
+with 8 the exact sign test can reach p = 2^-8, below 0.05/6 (Holm over six opponents); with fewer
+the verdict is "inconclusive", saying so."""
+
 VERDICTS = ("yes", "no", "tie", "inconclusive", "partly", "cannot be told apart")
 
 

@@ -68,9 +68,11 @@ def _time(v, horizon):
     return above(horizon) if v is None or not math.isfinite(v) else v
 
 
-def claims(table: dict, ev: dict) -> list[dict]:
+def claims(table: dict, ev: dict, tau_max=None) -> list[dict]:
     """Claims of SPEC §6 for ``table`` ({controller: {case: metrics.compute}}) and ``ev``
-    (:func:`evidence`); the single-run claims use the case of Table II."""
+    (:func:`evidence`); the index claims (IAE, ITAE, ISV) use the case of Table II and say so, every
+    other maximum is over all cases. ``tau_max``: the joints' torque limits (None or all infinite:
+    none), by which peak torques are shared when they differ (:func:`torque_measure`)."""
     robot, horizon, h, settle_tol, case = ev["robot"], ev["horizon"], ev["h"], ev["settle_tol"], ev["case"]
     table = {c: _cases(pc) for c, pc in table.items()}
     runs = {c: _cases(pc) for c, pc in ev["runs"].items()}
@@ -80,7 +82,7 @@ def claims(table: dict, ev: dict) -> list[dict]:
     mk = lambda id_, v, stat, text, words: claim(id_, "proposed", robot, "compare", v, stat, text, words)  # noqa: E731
     out = [mk("fastest_settling", *_fastest(table, ids, cases, horizon, h, settle_tol))]
     out.append(mk("fixed_time", *_fixed_time(table, runs, cases, horizon)))
-    out.append(mk("pareto", *_pareto(table, ids, cases, horizon)))
+    out.append(mk("pareto", *_pareto(table, ids, cases, horizon, tau_max)))
     out.append(mk("tracking_accuracy", *_steady(runs, ids, cases)))
     first = {c: table[c][case] for c in ids}
     n = len(first["proposed"]["IAE"])
@@ -92,9 +94,9 @@ def claims(table: dict, ev: dict) -> list[dict]:
                       "; ".join(f"joint {j + 1}: best {', '.join(best(d))} (proposed {fmt(d['proposed'])}, "
                                 f"min {fmt(min(d.values()))})" for j, d in enumerate(by_joint))))
     obs = [c for c in OBSERVERS if c in ids]
-    out.append(mk("observer_accuracy", *_observer_accuracy(first, runs, obs, case, n)))
+    out.append(mk("observer_accuracy", *_observer_accuracy(table, runs, obs, cases, n)))
     out.append(mk("observer_speed", *_observer_speed(runs, obs, cases, ev["thresholds"], horizon)))
-    out.append(mk("chattering", *_chattering(first, ids, case)))
+    out.append(mk("chattering", *_chattering(table, ids, cases)))
     return out
 
 
@@ -102,8 +104,7 @@ def _fastest(table, ids, cases, horizon, h, settle_tol):
     stat, words, per_threshold = {}, [], []
     for key, tol in (("settling_time", settle_tol), ("settling_time_1e-2", 1e-2)):
         T = {c: [_worst(table[c][k][key]) for k in cases] for c in ids}
-        against = {c: paired.compare(T["proposed"], T[c], horizon, h) for c in ids if c != "proposed"}
-        v = combine([paired.OUTCOME_VERDICT[r["outcome"]] for r in against.values()])
+        v, against = paired.versus(T, horizon, h)
         per_threshold.append(v)
         stat[tol_text(tol)] = {"verdict": v, "against": against,
                             "worst": {c: _time(max(T[c]) if not any(map(math.isnan, T[c])) else math.nan, horizon)
@@ -111,8 +112,7 @@ def _fastest(table, ids, cases, horizon, h, settle_tol):
         words.append(f"at {tol_text(tol)} rad {v}: " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
     w = stat[tol_text(settle_tol)]["worst"]
     return (combine(per_threshold), {"cases": len(cases), "thresholds": stat},
-            f"settles faster than every other law (paired over the {len(cases)} cases, median T_proposed/T_other "
-            "and its 95 % bootstrap interval)",
+            f"settles faster than every other law ({paired.method_text(len(cases), len(ids) - 1)})",
             "; ".join(words) + ". Worst settling time (s): " + ", ".join(f"{c} {fmt(v)}" for c, v in w.items()))
 
 
@@ -128,20 +128,34 @@ def _fixed_time(table, runs, cases, horizon):
             f"{fmt(min(T))}-{fmt(max(T))} s")
 
 
-def _pareto(table, ids, cases, horizon):
+def torque_measure(tau_max) -> tuple[object, str, bool]:
+    """(peak |tau_i| per joint -> one number, its words, whether it is a share): the largest share of each joint's limit
+    when the limits differ (the measure tuning uses), else the largest peak in N m."""
+    lim = [float(v) for v in tau_max] if tau_max is not None else []
+    if lim and all(math.isfinite(v) for v in lim) and len(set(lim)) > 1:
+        return (lambda peaks: max(p / t for p, t in zip(peaks, lim)),
+                "peak torque = max over joints and cases of peak abs(tau_i) / tau_max,i (the joints' limits differ: "
+                + "/".join(f"{v:g}" for v in lim) + " N m)", True)
+    return max, "peak torque = max over joints and cases of peak abs(tau), N m" + (
+        " (every joint's limit is the same)" if lim and all(math.isfinite(v) for v in lim) else " (no torque limits)"), False
+
+
+def _pareto(table, ids, cases, horizon, tau_max=None):
+    measure, words, share = torque_measure(tau_max)
     pts = {}
     for c in ids:
         st = [_worst(table[c][k]["settling_time"]) for k in cases]
-        tau = max(max(table[c][k]["peak_tau"]) for k in cases)
+        tau = max(measure(table[c][k]["peak_tau"]) for k in cases)
         pts[c] = (tau, math.inf if any(map(math.isnan, st)) else max(st))
     hits = dominance.beaten([pts["proposed"]], {c: [p] for c, p in pts.items() if c != "proposed"})
-    stat = {"objectives": ["peak_tau", "settling_worst"],
+    stat = {"objectives": ["peak_tau_share" if share else "peak_tau", "settling_worst"], "measure": words,
             "points": {c: [p[0], _time(p[1], horizon)] for c, p in pts.items()},
             "dominated_by": [{**d, "point": [d["point"][0], _time(d["point"][1], horizon)]} for d in hits]}
+    tau_text = (lambda v: f"{100 * v:.1f} %") if share else fmt           # noqa: E731
     return ("no" if hits else "yes", stat,
             "no other law settles faster (worst case) at no more peak torque",
-            "peak abs(tau) N m / worst settling s: "
-            + ", ".join(f"{c} {fmt(p[0])} / {fmt(_time(p[1], horizon))}" for c, p in pts.items())
+            f"{words}; peak torque / worst settling s: "
+            + ", ".join(f"{c} {tau_text(p[0])} / {fmt(_time(p[1], horizon))}" for c, p in pts.items())
             + "; proposed dominated by " + (", ".join(d["law"] for d in hits) or "none"))
 
 
@@ -155,15 +169,16 @@ def _steady(runs, ids, cases):
                       f"{fmt(min(d.values()), 3)} rad" for j, d in enumerate(by_joint)))
 
 
-def _observer_accuracy(first, runs, obs, case, n):
-    acc = {c: _worst(first[c]["observer_error"]) for c in obs}
-    rms = {c: runs[c][case]["observer_rms_after_2s"] for c in obs}
+def _observer_accuracy(table, runs, obs, cases, n):
+    acc = {c: max(_worst(table[c][k]["observer_error"]) for k in cases) for c in obs}
+    rms = {c: [max(runs[c][k]["observer_rms_after_2s"][j] for k in cases) for j in range(n)] for c in obs}
     rms_joint = [{c: rms[c][j] for c in obs} for j in range(n)]
     parts = [smallest(acc, "proposed")] + [smallest(d, "proposed") for d in rms_joint]
-    return (combine(parts), {"case": case, "max_error_after_settling": acc, "rms_after_2s": rms, "verdicts": parts},
+    return (combine(parts), {"cases": cases, "max_error_after_settling": acc, "rms_after_2s": rms, "verdicts": parts},
             "the AFTDO estimates D more accurately than the other observers",
-            "max abs(D - D_hat) after settling: " + ", ".join(f"{c} {fmt(acc[c])}" for c in obs)
-            + "; RMS after 2 s per joint: " + ", ".join(f"{c} {'/'.join(fmt(v) for v in rms[c])}" for c in obs))
+            f"max abs(D - D_hat) after settling, worst of the {len(cases)} cases (rad/s²): "
+            + ", ".join(f"{c} {fmt(acc[c])}" for c in obs)
+            + "; RMS after 2 s per joint, worst case: " + ", ".join(f"{c} {'/'.join(fmt(v) for v in rms[c])}" for c in obs))
 
 
 def _observer_speed(runs, obs, cases, thresholds, horizon):
@@ -178,12 +193,14 @@ def _observer_speed(runs, obs, cases, thresholds, horizon):
                         for i, (x, v) in enumerate(zip(thresholds, verdicts))))
 
 
-def _chattering(first, ids, case):
-    ch = {c: max(first[c]["chattering"]) for c in ids}
-    hp = {c: max(first[c]["chattering_hp"]) for c in ids}
+def _chattering(table, ids, cases):
+    ch = {c: [max(table[c][k]["chattering"]) for k in cases] for c in ids}
+    hp = {c: [max(table[c][k]["chattering_hp"]) for k in cases] for c in ids}
     signs = [c for c in SIGN_LAWS if c in ids]
-    ok = bool(signs) and all(ch["proposed"] * 100 < ch[c] and hp["proposed"] * 100 < hp[c] for c in signs)
-    return ("yes" if ok else "no", {"case": case, "total_variation": ch, "high_pass_rms": hp, "factor": 100},
+    ok = bool(signs) and all(max(ch["proposed"]) * 100 < min(ch[c]) and max(hp["proposed"]) * 100 < min(hp[c])
+                             for c in signs)
+    return ("yes" if ok else "no", {"cases": cases, "total_variation": ch, "high_pass_rms": hp, "factor": 100},
             "its torque does not chatter while nftsmc and ftntsmc do (both measures 100 times smaller)",
-            "TV index / high-pass RMS: " + ", ".join(f"{c} {fmt(ch[c])} N m/s / {fmt(hp[c])} N m"
-                                                    for c in ["proposed"] + signs))
+            f"TV index / high-pass RMS, proposed's worst and the sign laws' least of the {len(cases)} cases: "
+            + ", ".join(f"{c} {fmt(max(ch[c]) if c == 'proposed' else min(ch[c]))} N m/s / "
+                        f"{fmt(max(hp[c]) if c == 'proposed' else min(hp[c]))} N m" for c in ["proposed"] + signs))
