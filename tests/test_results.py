@@ -41,8 +41,31 @@ TEXT = (ROOT / "RESULTS.md").read_text()
 PROSE = " ".join(TEXT.split())                 # line breaks of the prose as spaces
 
 
+REL = 1e-9
+"""Tolerance for numbers that come from libm or linear algebra (issue 27 row 25: their last bits may
+differ between CPUs; the committed fits are closed-form fsum sums, the same on any machine, but a
+bootstrap's log/exp or a quadrature may not be): relative 1e-9, every other value exactly."""
+
+
+def _close(a, b, path="") -> str | None:
+    """Where a and b (JSON values) differ beyond REL, or None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return f"{path}: keys {sorted(set(a) ^ set(b))}"
+        return next((d for k in a if (d := _close(a[k], b[k], f"{path}.{k}"))), None)
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return f"{path}: lengths {len(a)} != {len(b)}"
+        return next((d for i, (x, y) in enumerate(zip(a, b)) if (d := _close(x, y, f"{path}[{i}]"))), None)
+    if isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
+        return None if math.isclose(a, b, rel_tol=REL, abs_tol=1e-300) else f"{path}: {a!r} != {b!r}"
+    return None if a == b else f"{path}: {a!r} != {b!r}"
+
+
 def _same(a, b) -> bool:
-    return json.loads(files.json_text(a)) == json.loads(files.json_text(b))
+    diff = _close(json.loads(files.json_text(a)), json.loads(files.json_text(b)))
+    assert diff is None, diff
+    return True
 
 
 def test_every_builtin_campaign_has_committed_results():
@@ -102,7 +125,7 @@ def test_compare_verdicts_recomputed(robot):
     metrics_ = json.loads((folder / "metrics.json").read_text())
     ev = json.loads((folder / "evidence.json").read_text())
     assert ev["robot"] == robot
-    claims = section4.claims(metrics_, ev)
+    claims = section4.claims(metrics_, ev, collect.torque_limits(robot))
     assert _same({"claims": claims}, json.loads((folder / "verdicts.json").read_text()))
     assert {c["id"] for c in claims} >= REQUIRED
 
@@ -134,7 +157,7 @@ def claims():
 
 
 def test_verdicts_json_recomputed_from_the_committed_results(claims):
-    assert _same(collect.collect(RESULTS), claims), "stale: run `ftsmc verdicts results`"
+    assert _same({"claims": collect.collect(RESULTS)}, {"claims": claims}), "stale: run `ftsmc verdicts results`"
     assert (RESULTS / "verdicts.md").read_text() == collect.markdown(claims)
 
 
@@ -154,7 +177,7 @@ def test_results_md_states_the_verdicts_of_verdicts_json():
     block = TEXT.split(BEGIN)[1].split(END)[0].strip("\n") + "\n"
     assert block == (RESULTS / "verdicts.md").read_text(), "RESULTS.md: paste results/verdicts.md between the markers"
     outside = TEXT.split(BEGIN)[0] + TEXT.split(END)[1]
-    stray = re.findall(r"\*\*(?:yes|no|tie|partly|inconclusive)\b[^*]*\*\*", outside)
+    stray = re.findall(r"\*\*(?:yes|no|tie|partly|inconclusive|cannot be told apart)\b[^*]*\*\*", outside)
     assert not stray, f"a verdict outside the verdicts.md block: {stray[:3]}"
 
 
@@ -220,22 +243,35 @@ def _slope(rows, c, H):
 
 
 def test_fixed_time_slopes_from_the_rows(claims):
-    """The slope of log10 T against log10 c over the top decade, written out; ntsmc (finite time)
-    fails, and no finite-time law passes, with or without torque limits."""
-    for name, id_ in (("scaling", "fixed_time"), ("scaling_limits", "fixed_time_limited")):
-        rows = pd.read_parquet(CAMPAIGNS / name / "runs.parquet")
-        camp = spec.load(name)
-        assert max(camp.grid[0][1]) / min(camp.grid[0][1]) >= 100                 # two decades of c
-        H = camp.base["horizon"]
-        for c in ("proposed", "ntsmc"):
-            slope, bound = _slope(rows, c, H)
-            st = _claim(claims, id_, name, c)["statistic"]
-            assert st["slope"] == pytest.approx(slope, rel=1e-9)
-            assert st["kind"] == ("lower bound" if bound else "exact")
-        assert _claim(claims, id_, name, "ntsmc")["verdict"] == "no"
+    """Written out: with torque limits the worst-case top-decade slope (SPEC §12's rule); without,
+    each direction's log-log slope over the top decade and their mean (docs/verdicts.md). ntsmc,
+    ftntsmc and sto get "no", the proposed law and nftsmc do not, and no finite-time law passes."""
+    rows = pd.read_parquet(CAMPAIGNS / "scaling_limits" / "runs.parquet")
+    camp = spec.load("scaling_limits")
+    for c in ("proposed", "ntsmc"):
+        slope, bound = _slope(rows, c, camp.base["horizon"])
+        st = _claim(claims, "fixed_time_limited", "scaling_limits", c)["statistic"]
+        assert st["slope"] == pytest.approx(slope, rel=1e-9) and st["kind"] == ("lower bound" if bound else "exact")
+    rows = pd.read_parquet(CAMPAIGNS / "scaling" / "runs.parquet")
+    camp = spec.load("scaling")
+    assert max(camp.grid[0][1]) / min(camp.grid[0][1]) >= 100
+    for c in ("proposed", "nftsmc", "ftntsmc", "sto"):
+        g = rows[rows.controller == c].assign(T=lambda d: _worst(d, "settling_time"))
+        top = g[g.c >= g.c.max() / 10]
+        assert not top["T"].isna().any()
+        slopes = [np.polyfit(np.log10(d.c), np.log10(d["T"]), 1)[0] for _, d in top.groupby("sample")]
+        st = _claim(claims, "fixed_time", "scaling", c)["statistic"]["arm"]
+        assert st["slope"] == pytest.approx(np.mean(slopes), rel=1e-9)
+        assert st["slope_ci"][0] <= st["slope"] <= st["slope_ci"][1]
+    verdict = {c["controller"]: c["verdict"] for c in claims if c["id"] == "fixed_time" and c["campaign"] == "scaling"}
+    assert verdict["ntsmc"] == verdict["ftntsmc"] == verdict["sto"] == "no"
+    assert verdict["proposed"] != "no" and verdict["nftsmc"] != "no"
     fixed = [c for c in claims if c["id"].startswith("fixed_time") and c["verdict"] == "yes"]
-    assert not [c for c in fixed if c["controller"].startswith("ntsmc")]
+    assert not [c for c in fixed if c["controller"].startswith(("ntsmc", "ftntsmc"))]
     assert not [c for c in fixed if c["id"] == "fixed_time_limited"]
+    for c in claims:
+        if c["id"] == "fixed_time" and c["campaign"] == "scaling":
+            assert re.search(r"c in \[20, 200\] rad", c["evidence"]) and "x in [1e+02, 1e+05]" in c["evidence"]
 
 
 # ---------------------------------------------------------------------------------- quoted numbers
@@ -266,6 +302,68 @@ def test_numbers_quoted_in_the_text(claims):
     assert f"Fc {fc['late_median']:.3g} N m against {fc['other_median']:.3g} N m" in PROSE
     amp = late["proposed_inputs"]["dist.amp"]
     assert f"amplitude factor {amp['late_median']:.3g} against {amp['other_median']:.3g}" in PROSE
+
+
+def _series(vals) -> str:
+    return ", ".join(f"{v:.3g}" for v in vals)
+
+
+def test_issue_24_sentences_recomputed(claims):
+    """The sentences issue 24 found untrue, rewritten with numbers, and the words they use ("tie",
+    "slower", "faster than each", "bounded", "power law") read against the committed results."""
+    # fixed time: the ideal loop's curves and the arm's slopes
+    sc = {c["controller"]: c["statistic"] for c in claims if c["id"] == "fixed_time" and c["campaign"] == "scaling"}
+    from ftsmc.runtime.verdicts import ideal_loop
+    for law, key in (("proposed", "settles in"), ("nftsmc", "nftsmc's settles in")):
+        assert sc[law]["ideal"]["verdict"] == "yes" and sc[law]["ideal"]["forms"]["best"] == "saturating"
+        sw = ideal_loop.sweep({law: scenario.load().controller_values(law)}, xs=(1.0, 10.0, 100.0, 1e3, 1e4, 1e5))
+        assert f"{key} {_series(sw[law]['T'])} s" in PROSE, law
+        assert sc[law]["ideal"]["max_T"] == pytest.approx(max(sw[law]["T"]), rel=1e-6)
+    prop = sc["proposed"]
+    assert f"rise falls to {prop['ideal']['per_decade'][-1]:.3g} s per decade" in PROSE
+    assert f"uniform bound of SPEC §4, {prop['ideal']['bound']:.3g} s" in PROSE
+    assert f"power law (p = {sc['ftntsmc']['ideal']['forms']['power']['p']:.3g}" in PROSE
+    assert round(sc["ntsmc"]["ideal"]["forms"]["power"]["p"], 2) == 1.0 and "grows like c (p = 1)" in PROSE
+    for law in ("proposed", "nftsmc"):
+        a = sc[law]["arm"]
+        assert f"({a['slope']:.3g} [{a['slope_ci'][0]:.3g}, {a['slope_ci'][1]:.3g}])" in PROSE, law
+    assert all(sc[c]["arm"]["slope_ci"][0] > 0.25 for c in ("sto", "ftntsmc", "ntsmc"))
+    # fastest settling: five cases cannot decide; the paper's arm's ties; the UR5's wins
+    for robot in ("arm2pm", "ur5", "panda"):
+        c = next(c for c in claims if c["id"] == "fastest_settling" and c["campaign"] == "compare" and c["robot"] == robot)
+        assert c["verdict"] == "inconclusive"
+    assert "least Holm-adjusted sign-test p is 6/32 = 0.19" in PROSE
+    mc = _claim(claims, "fastest_settling", "montecarlo")["statistic"]["thresholds"]
+    assert {k for k, r in mc["1e-2"]["against"].items() if r["outcome"] == "tie"} == {"ftdo", "sto", "ndo"}
+    assert mc["1e-3"]["against"]["ndo"]["outcome"] == "tie"
+    assert all(mc[x]["against"][c]["outcome"] == "slower" for x in mc for c in ("nftsmc", "ftntsmc"))
+    r = mc["1e-2"]["against"]["nftsmc"]
+    assert f"nftsmc {r['median_ratio']:.4g} [{r['ci'][0]:.4g}, {r['ci'][1]:.4g}]" in PROSE
+    ur = _claim(claims, "fastest_settling", "montecarlo_ur5")["statistic"]["thresholds"]
+    assert all(r["outcome"] == "faster" for x in ur for r in ur[x]["against"].values())
+    # peak torque of the sign laws against the proposed law's (Table II's run)
+    m = json.loads((COMPARE["arm2pm"] / "metrics.json").read_text())
+    peak = lambda c, cases: max(max(m[c][k]["peak_tau"]) for k in cases)      # noqa: E731
+    for law in ("nftsmc", "ftntsmc", "ntsmc"):
+        assert f"{peak(law, m[law]) / peak('proposed', m['proposed']):.3g}" == "1.52"
+        assert f"{peak(law, ['1']) / peak('proposed', ['1']):.3g}" == "2.03"
+    assert "need 1.52 times the proposed law's peak torque over the five cases (2.03 times in case 1" in PROSE
+    # the AFTDO's RMS error against the FTDO's
+    rms = next(c for c in claims if c["id"] == "observer_accuracy" and c["campaign"] == "compare"
+               and c["robot"] == "arm2pm")["statistic"]["rms_after_2s"]
+    ratio = [a / b for a, b in zip(rms["proposed"], rms["ftdo"])]
+    assert f"RMS error after 2 s is {ratio[0]:.3g} and {ratio[1]:.3g} times the fixed-k3 FTDO's" in PROSE
+    # what tuning changed (worst case over the five cases, start to tuned)
+    for robot in ("ur5", "panda"):
+        rep = (ROOT / "robots" / robot / "tuning" / "report.md").read_text()
+        worst = {}
+        for c, k, cells in re.findall(r"^\| (\w+) \| (start|tuned) \|((?: [^|]+ \|){5})", rep, re.M):
+            worst.setdefault(c, {})[k] = max(float(v) for v in cells.strip(" |").split("|"))
+        done = [c for c in worst if "tuned" in worst[c]]
+        words = ", ".join(f"{c} −{round(100 * (1 - worst[c]['tuned'] / worst[c]['start']))} %" for c in done)
+        assert words in PROSE, (robot, words)
+    for gone in ("as much or more", "about twice", "slightly noisier", "grows like log c", "levels off while"):
+        assert gone not in PROSE, gone
 
 
 def test_gains_quoted_are_the_scenarios():

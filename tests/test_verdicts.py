@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ftsmc.runtime import verdicts
-from ftsmc.runtime.verdicts import censored, dominance, fixed_time, paired, section4
+from ftsmc.runtime.verdicts import censored, dominance, fits, fixed_time, ideal_loop, paired, section4
 
 
 def test_ties_and_smallest():
@@ -103,7 +103,7 @@ def test_paired_outcomes_and_censoring():
     a[:30] = np.nan
     a[30:] = 1.0                                     # 60 % censored, 40 % much faster: the interval straddles
     assert paired.compare(a, np.full(50, 5.99), 6.0, 2e-4)["outcome"] == "inconclusive"
-    both = paired.compare(np.full(10, np.nan), np.full(10, np.nan), 6.0, 2e-4)
+    both = paired.compare(np.full(30, np.nan), np.full(30, np.nan), 6.0, 2e-4)
     assert both["outcome"] == "tie" and both["median_ratio"] == 1.0   # two censored runs tie
     assert paired.compare(b, b, 6.0, 2e-4, seed=1) == paired.compare(b, b, 6.0, 2e-4, seed=1)
 
@@ -213,3 +213,138 @@ def test_verdicts_command(tmp_path, capsys):
     assert "evidence.json: missing" in capsys.readouterr().err
     assert main(["verdicts", str(tmp_path / "nowhere")]) == 2
     assert "no such results folder" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------- issue 24 / 27 row 25
+
+def test_sign_test_against_scipy_and_holm_by_hand():
+    """The five-case comparison: exact sign tests (scipy.stats.binomtest as the reference) and
+    Holm's step-down adjustment written out; five cases cannot decide against six opponents."""
+    from scipy import stats
+    r = np.log([0.95, 0.97, 0.995, 1.02, 0.9])
+    t = paired.sign_test(r)
+    assert t["counts"] == {"faster": 3, "tie": 1, "slower": 1}
+    assert t["p"]["faster"] == pytest.approx(stats.binomtest(3, 5, 0.5, alternative="greater").pvalue, rel=1e-12)
+    assert t["p"]["slower"] == pytest.approx(stats.binomtest(1, 5, 0.5, alternative="greater").pvalue, rel=1e-12)
+    p = {"a": 0.01, "b": 0.04, "c": 0.03}
+    assert paired.holm(p) == pytest.approx({"a": 0.03, "c": 0.06, "b": 0.06})
+    tied = np.linspace(1.0, 2.0, 5)
+    T = {"proposed": tied, **{f"o{i}": tied * 1.001 for i in range(6)}}
+    v, against = paired.versus(T, 6.0, 2e-4)
+    assert v == "inconclusive" and all(a["p_holm"]["tie"] == pytest.approx(6 / 32) for a in against.values())
+    T8 = {"proposed": np.linspace(1.0, 2.0, 8), "o": np.linspace(1.0, 2.0, 8) * 1.001, "f": np.linspace(1.0, 2.0, 8) * 2}
+    v, against = paired.versus(T8, 6.0, 2e-4)
+    assert against["o"]["outcome"] == "tie" and against["f"]["outcome"] == "faster" and v == "no"
+
+
+def test_faster_than_every_law_is_no_on_one_tie():
+    assert paired.every(["faster", "faster"]) == "yes"
+    assert paired.every(["faster", "tie", "inconclusive"]) == "no"          # a tie refutes "faster than every"
+    assert paired.every(["faster", "slower"]) == "no"
+    assert paired.every(["faster", "inconclusive"]) == "inconclusive"
+    b = np.linspace(1.0, 2.0, 200)
+    T = {"proposed": b, "same": b * 1.0005, "slow": b * 1.3}
+    v, against = paired.versus(T, 6.0, 2e-4)
+    assert against["same"]["outcome"] == "tie" and v == "no"
+    assert against["same"]["confidence"] == pytest.approx(1 - 0.05 / 2)     # simultaneous intervals (Bonferroni)
+
+
+def test_fits_are_the_same_bits_in_any_order():
+    """Closed-form fsum fits: permuting the points changes no bit (np.polyfit's LAPACK least squares
+    changed the last bit between CPUs, issue 27 row 25); the slope agrees with np.polyfit."""
+    rng = np.random.default_rng(4)
+    u, y = rng.uniform(0, 3, 40), rng.normal(size=40)
+    a, b, rss = fits.line(u, y)
+    for _ in range(5):
+        k = rng.permutation(40)
+        assert fits.line(u[k], y[k]) == (a, b, rss)
+    assert b == pytest.approx(np.polyfit(u, y, 1)[0], rel=1e-12)
+    c = np.array([100, 200, 500, 1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5])
+    T = 2.0 - 1.2 * c ** -0.33 + 1e-4 * rng.normal(size=c.size)
+    ref = fits.forms(c, T, 1e-6)
+    k = rng.permutation(c.size)
+    assert fits.forms(c[k], T[k], 1e-6) == ref
+    C = np.array([0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100, 200.0])
+    f = fixed_time.top_decade_slope(C, 3.0 - 2.0 / (1 + C), 1e3, 2e-4)
+    k = rng.permutation(C.size)
+    assert fixed_time.top_decade_slope(C[k], (3.0 - 2.0 / (1 + C))[k], 1e3, 2e-4)["slope"] == f["slope"]
+
+
+X = np.array([100, 200, 500, 1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5])
+
+
+@pytest.mark.parametrize("curve, best", [(lambda x: 2.0 - 1.5 * x ** -0.4, "saturating"),
+                                         (lambda x: 1.0 + 0.2 * np.log(x), "log"),
+                                         (lambda x: 0.5 * x ** 0.33, "power")])
+def test_forms_pick_the_form_that_made_the_curve(curve, best):
+    f = fits.forms(X, curve(X), 1e-9)
+    assert f["best"] == best and f["apart"] >= fits.AICC_APART
+    if best == "saturating":
+        assert f["saturating"]["alpha"] == pytest.approx(0.4, rel=1e-4) and f["saturating"]["T_inf"] == pytest.approx(2.0)
+    if best == "power":
+        assert f["power"]["p"] == pytest.approx(0.33, rel=1e-4)
+
+
+def _ideal(T, bound=None):
+    xs = [float(f"{m}e{k}") for k in range(0, 5) for m in (1, 2, 5)] + [1e5]
+    return {"x": xs, "T": [float(T(x)) for x in xs], "bound": bound, "bound_text": "", "law": "x"}
+
+
+def _arm(T):
+    cs = [20.0, 50.0, 100.0, 200.0]
+    return (cs, [[T(c) * (1 + 0.01 * d) for d in range(8)] for c in cs])
+
+
+def test_fixed_time_verdicts_yes_no_and_cannot_tell():
+    """The rule of docs/verdicts.md on curves whose form is known: bounded -> yes, power law -> no,
+    a logarithm or a bounded curve still in its transient -> cannot be told apart (never no), a
+    growth on the arm or a bound exceeded -> no."""
+    flat = lambda x: 2.0 - 1.2 * x ** -0.35                                  # noqa: E731
+    curves = {"proposed": _arm(flat), "power": _arm(lambda c: 0.5 * c ** 0.33), "log": _arm(flat),
+              "slow": _arm(flat), "armgrows": _arm(lambda c: 0.1 * c ** 0.8), "over": _arm(flat)}
+    ideal = {"proposed": _ideal(flat, 3.0), "power": _ideal(lambda x: 0.5 * x ** 0.33),
+             "log": _ideal(lambda x: 1.0 + 0.06 * np.log(x)),                 # 0.14 s per decade
+             "slow": _ideal(lambda x: 6.0 - 5.0 * x ** -0.05),                  # bounded, still rising 0.2 s per decade
+             "armgrows": _ideal(flat), "over": _ideal(flat, 1.5)}
+    res = fixed_time.judge_scaling(curves, ideal, 60.0, 2e-4)
+    assert res["proposed"][0] == "yes" and "saturating best" in res["proposed"][2]
+    assert res["power"][0] == "no" and "power law best" in res["power"][2]
+    assert res["log"][0] == fixed_time.CANNOT and res["slow"][0] == fixed_time.CANNOT
+    assert res["armgrows"][0] == "no" and "slope interval above" in res["armgrows"][2]
+    assert res["over"][0] == "no" and "uniform bound" in res["over"][2]
+    assert "x in [1e+02, 1e+05]" in res["proposed"][2] and "c in [20, 200]" in res["proposed"][2]
+    few = fixed_time.judge_scaling({"p": ([20.0, 200.0], [[2.0] * 3, [2.1] * 3])}, {}, 60.0, 2e-4)
+    assert few["p"][0] == fixed_time.CANNOT and "< 8" in few["p"][2]
+
+
+def test_ideal_loop_against_closed_forms_and_bounds():
+    """The ideal loop's pieces against independent references: the sliding time of ntsmc's surface
+    in closed form, the proposed law's bound against ftsmc.derive.bounds (SymPy layer, its own
+    quadrature), and a settling time against a plain fixed-step RK4 of the same loop."""
+    import math
+    from ftsmc.derive import bounds as B
+    g = {"lam1": 1.0, "lam2": 0.25, "a": 2.0, "b": 1.5, "kap1": 8.0, "kap2": 4.0, "nu1": 0.6, "nu2": 1.4,
+         "beta": 4.0, "p": 3.0, "q": 2.0, "kw": 6.0}
+    laws = ideal_loop.laws({"proposed": g, "ntsmc": g})
+    x, tol = 50.0, 1e-3
+    closed = 3 * (x ** (1 / 3) - tol ** (1 / 3)) / 4 ** (2 / 3)             # integral of (4 y)^(-2/3)
+    assert laws["ntsmc"].slide_time(x, tol) == pytest.approx(closed, rel=1e-9)
+    ref = B.reaching_bound(8, 4, 0.6, 1.4, 1)[1].T_least + B.sliding_exact(1, 0.25, 2, 1.5)
+    assert laws["proposed"].bound == pytest.approx(ref, rel=1e-8)
+    law = laws["proposed"]
+    e1, e2, h, t, last = 1.0, 0.0, 2e-5, 0.0, 0.0
+    f = law.rhs
+    while t < 2.0:                                   # RK4, step 2e-5 s
+        k1 = f(t, (e1, e2))
+        k2 = f(t, (e1 + h / 2 * k1[0], e2 + h / 2 * k1[1]))
+        k3 = f(t, (e1 + h / 2 * k2[0], e2 + h / 2 * k2[1]))
+        k4 = f(t, (e1 + h * k3[0], e2 + h * k3[1]))
+        e1 += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        e2 += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        t += h
+        if abs(e1) > tol:
+            last = t
+    assert ideal_loop.settling_time(law, 1.0, tol) == pytest.approx(last, abs=2e-4)
+    sw = ideal_loop.sweep({"proposed": g, "ftdo": g}, xs=(1.0, 1e5))
+    assert sw["proposed"]["T"] == sw["ftdo"]["T"] and sw["proposed"]["T"][1] < sw["proposed"]["bound"]
+    assert all(math.isfinite(v) for v in sw["proposed"]["T"])
