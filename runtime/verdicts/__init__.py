@@ -5,7 +5,9 @@ campaign summaries, notebooks/section4.md, results/verdicts.json and RESULTS.md.
 - ``censored``: settling times right-censored at the horizon (Kaplan-Meier, "> H");
 - ``paired``: paired bootstrap comparison of two laws on the same samples;
 - ``dominance``: dominance with the tolerance, Pareto fronts;
-- ``fixed_time``: the slope test on a scaling campaign;
+- ``fixed_time``: the fixed-time test on a scaling campaign (docs/verdicts.md);
+- ``ideal_loop``: the ideal per-joint loop of SPEC §4 (exact model, perfect observer) to 1e5 rad;
+- ``fits``: least-squares fits that give the same bits on any CPU (fsum), the three forms by AICc;
 - ``section4``: the claims of the paper's Section IV on ``ftsmc compare`` runs;
 - ``collect``: results/verdicts.json and verdicts.md from the committed results (``ftsmc verdicts``).
 """
