@@ -151,7 +151,7 @@ def _pareto(camp: Campaign, per: dict) -> dict:
     H = _horizon(camp)
     lim = sorted(set(camp.scenario.tau_max))
     if len(lim) > 1:
-        raise NotImplementedError("not yet: a pareto campaign on joints with different torque limits (the peak "
+        raise ValueError("not yet: a pareto campaign on joints with different torque limits (the peak "
                                   "torque would have to be a share of each joint's limit)")
     measure = ("peak torque = max over joints of peak abs(tau), N m" + (f" (every joint's limit is {lim[0]:g} N m, so "
                "this orders points as the share of the limit does)" if math.isfinite(lim[0]) else " (no limits)"))

@@ -146,7 +146,7 @@ def settling_time(law: Law, x: float, tol: float) -> float:
     sol = integrate.solve_ivp(law.rhs, (0.0, t_end), [x, 0.0], method="RK45", rtol=RTOL,
                               atol=[1e-12 * max(x, 1.0), 1e-12 * max(x, 1.0)], events=(reached, band))
     if sol.status != 1:
-        raise RuntimeError(f"ideal loop of {law.name} from {x:g} rad: s did not reach 0 by {t_end:g} s")
+        raise ValueError(f"ideal loop of {law.name} from {x:g} rad: s did not reach 0 by {t_end:g} s (status {sol.status})")
     t_r = float(sol.t_events[0][0])
     e1_r = abs(float(sol.y_events[0][0][0]))
     if e1_r > tol:
