@@ -72,16 +72,19 @@ def _every(scen: Scenario) -> int:
 
 def _decimate(traj: Trajectory, k: int) -> Trajectory:
     sl = slice(None, None, k)
+    opt = lambda v: None if v is None else v[sl]       # noqa: E731
     return replace(traj, t=traj.t[sl], q=traj.q[sl], dq=traj.dq[sl], qd=traj.qd[sl], tau=traj.tau[sl],
-                   s=traj.s[sl], D=traj.D[sl], D_hat=traj.D_hat[sl], k3=None if traj.k3 is None else traj.k3[sl],
-                   dt=traj.dt * k, dqd=None if traj.dqd is None else traj.dqd[sl])
+                   s=traj.s[sl], D=traj.D[sl], D_hat=traj.D_hat[sl], k3=opt(traj.k3), dt=traj.dt * k,
+                   dqd=opt(traj.dqd), qm=opt(traj.qm), dqm=opt(traj.dqm), tau_cmd=opt(traj.tau_cmd))
 
 
 def write_csv(traj: Trajectory, path: Path) -> None:
-    """trajectory.csv (tau: the applied torque); ``path`` is a staging path (runtime.files)."""
+    """trajectory.csv (tau: the applied torque; qm, dqm: what the controller read and the velocity
+    it used; tau_cmd: its command after saturation; SPEC §13); ``path`` is a staging path (runtime.files)."""
     n = traj.q.shape[1]
     blocks = [("q", traj.q), ("dq", traj.dq), ("qd", traj.qd), ("tau", traj.tau), ("s", traj.s),
               ("D", traj.D), ("D_hat", traj.D_hat)] + ([("k3", traj.k3)] if traj.k3 is not None else [])
+    blocks += [(name, v) for name, v in (("qm", traj.qm), ("dqm", traj.dqm), ("tau_cmd", traj.tau_cmd)) if v is not None]
     header = ["t"] + [f"{name}{j + 1}" for name, _ in blocks for j in range(n)]
     data = np.column_stack([traj.t] + [b for _, b in blocks])
     with open(path, "w", newline="") as f:

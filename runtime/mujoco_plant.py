@@ -10,6 +10,9 @@ tau held (``qfrc_applied``); friction Fc tanh(q'/vs) + Fv q' and the disturbance
 through the passive-force callback, which MuJoCo's RK4 calls at every stage with that stage's
 velocity and time (t, t + h/2, t + h/2, t + h: the stage times of the generated plant's RK4).
 The controller is the generated C step, called through ctypes (runtime.build.CFunction).
+A drive's sensing and actuation (SPEC §13) are runtime.sensing's models, as the generated plant's:
+plant.substeps RK4 steps of h / substeps per period, and the actuator's lag state, solved exactly
+with the command held, added through the same callback at each stage's time.
 """
 from __future__ import annotations
 
@@ -97,6 +100,7 @@ class Plant:
     """The compiled MuJoCo model of ``robot`` with the true plant's parameters written in."""
 
     def __init__(self, robot: Robot, p_plant: np.ndarray, h: float):
+        """``h``: MuJoCo's time step (the control period over the plant's substeps)."""
         mujoco = require()
         self.mujoco, entry = mujoco, robot.entry
         self.model = model = robot.name
@@ -143,7 +147,9 @@ def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
     entries). ``backend`` is the generated plant's option (the step is always the generated C)."""
     mujoco = require()
     robot = prob.robot
-    plant = Plant(robot, prob.p_plant, prob.h)
+    world = prob.world()
+    sub, lag = world.drive.substeps, world.lag
+    plant = Plant(robot, prob.p_plant, prob.h / sub)
     m, d = plant.m, plant.d
     nq, h = prob.nq, prob.h
     step = robot.cfunction(f"{prob.controller}_step")
@@ -157,9 +163,14 @@ def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
     k3i = k3_index(prob)
     vadr, qadr = plant.vadr, plant.qadr
 
-    def passive(model, data):          # at every RK4 stage: tau_d(t) - F(q') of that stage
+    held = {"u": np.zeros(nq), "t0": 0.0}     # the command and the start of the current plant step (lag)
+
+    def passive(model, data):          # at every RK4 stage: tau_d(t) - F(q') (+ the lag's torque) of that stage
         v = data.qvel[vadr]
         data.qfrc_passive[vadr] += sines_eval(*prob.dist, nq, data.time)[0] - (Fc * np.tanh(v / vs) + Fv * v)
+        if lag is not None:
+            u = held["u"]
+            data.qfrc_passive[vadr] += u + (lag.tau_a - u) * np.exp(-lag.w * (data.time - held["t0"]))
 
     d.qpos[qadr], d.qvel[vadr] = prob.q0, prob.dq0
     x = initial_state(prob)
@@ -172,17 +183,26 @@ def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
             d.time = t
             q, dq = d.qpos[qadr].copy(), d.qvel[vadr].copy()
             qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
-            tau, xn, s, dhat, tau_cmd = (np.ravel(v) for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
-            if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
+            qm, dqm = world.read(k, q, dq)
+            tau, xn, s, dhat, tau_raw = (np.ravel(v) for v in step(qm, dqm, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
+            if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_raw)):
                 raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
-            d.qfrc_applied[vadr] = tau
-            if k % prob.log_every == 0:
-                mujoco.mj_forward(m, d)                                  # true q'' at (t, q, q', tau)
-                D = d.qacc[vadr] - np.ravel(fwd(q, dq, tau, prob.p_nom, zero_f)[0])
-                rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, dhat] + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
-                mujoco.mj_RungeKutta(m, d, 4)                            # mj_step without its mj_forward again
-            else:
-                mujoco.mj_step(m, d)
+            u = world.actuate(tau)
+            held["u"], held["t0"] = u, t
+            d.qfrc_applied[vadr] = 0.0 if lag is not None else u
+            for j in range(sub):
+                if j == 0 and k % prob.log_every == 0:
+                    applied = world.applied(u).copy()
+                    mujoco.mj_forward(m, d)                              # true q'' at (t, q, q', applied)
+                    D = d.qacc[vadr] - np.ravel(fwd(q, dq, tau, prob.p_nom, zero_f)[0])
+                    rows.append(np.concatenate([[t], q, dq, qd, applied, s, D, dhat]
+                                               + ([x[k3i:k3i + nq]] if k3i >= 0 else []) + [qm, dqm, tau]))
+                    mujoco.mj_RungeKutta(m, d, 4)                        # mj_step without its mj_forward again
+                else:
+                    mujoco.mj_step(m, d)
+                if lag is not None:
+                    lag.advance(u)
+                    held["t0"] = d.time
             x = xn
             if not np.all(np.isfinite(d.qvel)):
                 raise SimulationError(f"{prob.controller}: MuJoCo state not finite at t = {t:.4f} s", t)

@@ -16,6 +16,7 @@ import numpy as np
 
 from .robot import Robot
 from .scenario import Scenario, ScenarioError
+from .sensing import Drive, World, ideal
 
 MAX_LOG_BYTES = 2**30      # one run's in-memory log
 CONTROLLER_IDS = ("proposed", "ftdo", "sto", "ndo", "nftsmc", "ftntsmc", "ntsmc")   # SPEC §6
@@ -50,10 +51,24 @@ class Problem:
     ref: tuple[int, np.ndarray]
     dist: tuple[int, np.ndarray]
     tau_max: np.ndarray        # actuator limits (SPEC §9), +inf where a joint has none
+    drive: Drive | None = None  # sensing and actuation (SPEC §13); None: ideal
+    case: int = 1               # seeds the encoder noise with the drive's seed
 
     @property
     def model(self) -> str:
         return self.robot.name
+
+    def world(self) -> World:
+        """A fresh physical world of this run (encoder, velocity filter, delay, actuator)."""
+        drive = self.drive or ideal(self.nq, self.h)
+        return World(drive, self.dq0, drive.noise(self.case, self.n_steps))
+
+    def packed_world(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(world vector, noise, delay-line storage) for the C loop."""
+        drive = self.drive or ideal(self.nq, self.h)
+        noise = drive.noise(self.case, self.n_steps)
+        line = np.zeros(max(1, drive.sensing.delay) * self.nq)
+        return drive.packed(), np.zeros(1) if noise is None else np.ascontiguousarray(noise.ravel()), line
 
     def plant_entries(self) -> dict[str, float]:
         """The true plant's parameters by name (arm, then friction), as the generated plant gets them."""
@@ -70,8 +85,9 @@ def _ordered(values: dict, names: list[str], where: str) -> np.ndarray:
 
 def log_bytes(scen: Scenario, log_every: int) -> int:
     """Bytes a run of ``scen`` logs when it keeps every ``log_every``-th sample (an upper bound:
-    1 + 8 nq doubles per row)."""
-    return -(-scen.n_steps // log_every) * (1 + 8 * scen.n) * 8
+    1 + 11 nq doubles per row), plus its encoder noise (nq doubles per sample) if any."""
+    noise = scen.n_steps * scen.n * 8 if scen.drive is not None and any(scen.drive.sensing.noise) else 0
+    return -(-scen.n_steps // log_every) * (1 + 11 * scen.n) * 8 + noise
 
 
 def controller_gains(scen: Scenario, controller: str) -> dict[str, float]:
@@ -128,7 +144,9 @@ def problem(scen: Scenario, controller: str = "proposed", case: int = 1) -> Prob
     return Problem(robot, controller, robot.n, scen.n_steps, scen.log_every, scen.h, p_ctrl,
                    _ordered(values, arm, "nominal"), _ordered(scen.plant, arm, "plant"),
                    _ordered(scen.plant, fric, "plant friction"), np.asarray(c.q0, float), np.asarray(c.dq0, float),
-                   scen.reference.packed(), scen.disturbance.packed(), np.asarray(scen.tau_max, float))
+                   scen.reference.packed(), scen.disturbance.packed(), np.asarray(scen.tau_max, float),
+                   scen.drive, case)
+
 
 
 def no_friction(robot: Robot) -> np.ndarray:

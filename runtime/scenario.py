@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import params
+from . import params, sensing
 from .robot import Robot, load as load_robot
 from .values import ScenarioError, number, table, unknown, vector
 
@@ -27,7 +27,7 @@ __all__ = ["Scenario", "Case", "Sines", "ScenarioError", "load", "parse", "read"
            "gain_names", "controller_ids", "MAX_STEPS", "MIN_STEPS"]
 
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
-            "disturbance", "reference", "gains", "controllers", "cases")
+            "disturbance", "reference", "gains", "controllers", "cases", "sensing", "actuator")
 SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos", "chirp"),
                 "reference": ("offset", "freq", "sin", "cos")}
 CASE_KEYS = ("q0", "dq0")
@@ -86,6 +86,7 @@ class Scenario:
     nominal: dict = field(compare=False)  # SPEC name -> value: what the controller knows
     plant: dict = field(compare=False)    # SPEC name -> value: the true plant (arm and friction)
     raw: dict = field(compare=False, repr=False)   # the TOML tree it was parsed from (campaigns change it)
+    drive: sensing.Drive | None = None    # [sensing], [actuator], plant.substeps (SPEC §13); None: ideal
 
     @property
     def n(self) -> int:
@@ -108,10 +109,17 @@ class Scenario:
         values["h"] = float(self.h)
         return values
 
+    @property
+    def world(self) -> sensing.Drive:
+        """The drive's sensing and actuation (SPEC §13; every entry off unless the scenario sets it)."""
+        return self.drive or sensing.ideal(self.n, self.h, sensing.prismatic(self.robot))
+
     def replace(self, **changes) -> "Scenario":
         """A copy with typed fields changed (e.g. ``log_every=1``, ``horizon=...``, ``cases=...``)."""
         out = dataclasses.replace(self, **changes)
         _check_steps(out.h, out.horizon)
+        if "h" in changes and out.drive is not None and changes["h"] != self.h:
+            raise ScenarioError("h cannot be replaced on a scenario with [sensing]/[actuator] (parse it again)")
         return out
 
 
@@ -300,7 +308,10 @@ def parse(raw: dict, robot=None) -> Scenario:
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
         raise ScenarioError(f"log_every must be an integer >= 1 (got {log_every!r})")
     n = robot.n
-    nominal, plant = params.resolve(robot, raw, "nominal"), params.resolve(robot, raw, "plant")
+    plant_table = raw.get("plant")
+    physical = {**raw, "plant": {k: v for k, v in plant_table.items() if k != "substeps"}} \
+        if isinstance(plant_table, dict) else raw                   # substeps: the plant's step, not a parameter
+    nominal, plant = params.resolve(robot, physical, "nominal"), params.resolve(robot, physical, "plant")
     gains = table(raw, "gains")
     for key, value in gains.items():
         number(value, f"gains.{key}")
@@ -326,6 +337,9 @@ def parse(raw: dict, robot=None) -> Scenario:
             raise ScenarioError(f"cases[{k}] must be a table with q0 and dq0")
         typed.append(Case(tuple(vector(case.get("q0"), f"cases[{k}].q0", n)),
                           tuple(vector(case.get("dq0"), f"cases[{k}].dq0", n))))
+    tau_max = _tau_max(raw, n)
+    drive = sensing.parse(raw, n, h, tau_max, sensing.prismatic(robot))
     return Scenario(robot, str(raw.get("name", robot.name)), h, horizon, log_every, tol, tuple(typed),
-                    reference, disturbance, _tau_max(raw, n), "tau_max" in limits, dict(gains),
-                    {c: dict(t) for c, t in controllers.items()}, nominal, plant, raw)
+                    reference, disturbance, tau_max, "tau_max" in limits, dict(gains),
+                    {c: dict(t) for c, t in controllers.items()}, nominal, plant, raw,
+                    None if drive.ideal else drive)

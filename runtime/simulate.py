@@ -22,6 +22,7 @@ from .problem import (ALL_IDS, CONTROLLER_IDS, MAX_LOG_BYTES, VARIANT_IDS, Probl
                       check_conditions, controller_gains, initial_state, k3_index, log_bytes, no_friction, problem,
                       sines_eval, sines_rate)
 from .scenario import Scenario, load
+from .sensing import plant_period
 
 @dataclass(frozen=True)
 class Trajectory:
@@ -41,6 +42,9 @@ class Trajectory:
     dt: float                  # time between rows
     plant: dict | None = None  # {"engine": "generated"|"mujoco", "entries": {SPEC §8 name: value}} as simulated
     dqd: np.ndarray | None = None   # reference velocity (exact, from the reference's sines)
+    qm: np.ndarray | None = None    # what the controller read as q (the encoder, SPEC §13)
+    dqm: np.ndarray | None = None   # the velocity it used (measured, or estimated from qm)
+    tau_cmd: np.ndarray | None = None   # what it commanded, after saturation (tau: what the plant got)
 
     @property
     def e1(self) -> np.ndarray:
@@ -62,24 +66,26 @@ def _loop_lib(robot, controller: str) -> ctypes.CDLL:
     lib = open_shared(sources, [robot.root / model], tuple(f"-D{k}={v}" for k, v in defs.items()), tag=f"loop-{model}-{controller}")
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     lib.ftsmc_closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [dp] * 8 + [
-        ctypes.c_int, dp, ctypes.c_int, dp, dp]
+        ctypes.c_int, dp, ctypes.c_int, dp, dp, dp, dp, dp]
     lib.ftsmc_closed_loop.restype = ctypes.c_int
     lib.ftsmc_ncols.restype = ctypes.c_int
     return lib
 
 
 def run_c(prob: Problem) -> np.ndarray:
-    """The C loop; returns the log (rows x columns: t, q, dq, qd, tau, s, D, D_hat[, k3]);
-    tau is the applied (saturated) torque."""
+    """The C loop; returns the log (rows x columns: t, q, dq, qd, tau, s, D, D_hat[, k3], qm, dqm,
+    tau_cmd); tau is the applied torque, tau_cmd the saturated command (the same when the drive
+    is ideal)."""
     lib = _loop_lib(prob.robot, prob.controller)
     rows = -(-prob.n_steps // prob.log_every)
     log = np.zeros((rows, lib.ftsmc_ncols()))
     x0 = initial_state(prob)
     c = np.ascontiguousarray
+    world, noise, line = prob.packed_world()
     rc = lib.ftsmc_closed_loop(prob.n_steps, prob.log_every, prob.h, c(prob.p_ctrl), c(prob.tau_max),
                                c(prob.p_nom), c(prob.p_plant),
                                c(prob.p_fric), c(x0 if x0.size else np.zeros(1)), c(prob.q0), c(prob.dq0),
-                               prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log)
+                               prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log, world, noise, line)
     if rc:
         t = (rc - 1) * prob.h
         raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
@@ -87,7 +93,8 @@ def run_c(prob: Problem) -> np.ndarray:
 
 
 def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
-    """The same discrete scheme in Python; ``step``/``forward`` default to the CasADi Functions.
+    """The same discrete scheme in Python (the drive's world by runtime.sensing's models);
+    ``step``/``forward`` default to the CasADi Functions.
 
     Any callables with the generated signatures work (used by the benchmarks with ctypes calls)."""
     if step is None:
@@ -100,38 +107,42 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
     k3i = k3_index(prob)
     zero_f = no_friction(prob.robot)
     q, dq, x = prob.q0.copy(), prob.dq0.copy(), initial_state(prob)
+    world = prob.world()
+    substeps = world.drive.substeps
     rows = []
+
+    def accel(tt, qq, vv, tau):
+        return np.asarray(forward(qq, vv, tau + sines_eval(*prob.dist, nq, tt)[0], prob.p_plant, prob.p_fric)).ravel()
+
     for k in range(prob.n_steps):
         t = k * h
         qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
-        tau, xn, s, dhat, tau_cmd = (np.asarray(v, float).ravel()
-                                     for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
+        qm, dqm = world.read(k, q, dq)
+        tau, xn, s, dhat, tau_raw = (np.asarray(v, float).ravel()
+                                     for v in step(qm, dqm, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_raw)):
             raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
+        u = world.actuate(tau)
         if k % prob.log_every == 0:
+            applied = world.applied(u).copy()
             td = sines_eval(*prob.dist, nq, t)[0]
-            D = forward(q, dq, tau + td, prob.p_plant, prob.p_fric) - forward(q, dq, tau, prob.p_nom, zero_f)
-            rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, dhat] + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
+            D = forward(q, dq, applied + td, prob.p_plant, prob.p_fric) - forward(q, dq, tau, prob.p_nom, zero_f)
+            rows.append(np.concatenate([[t], q, dq, qd, applied, s, D, dhat] + ([x[k3i:k3i + nq]] if k3i >= 0 else [])
+                                       + [qm, dqm, tau]))
         x = xn
-
-        def accel(tt, qq, vv):
-            return np.asarray(forward(qq, vv, tau + sines_eval(*prob.dist, nq, tt)[0], prob.p_plant, prob.p_fric)).ravel()
-        k1q, k1v = dq, accel(t, q, dq)
-        k2q, k2v = dq + h / 2 * k1v, accel(t + h / 2, q + h / 2 * k1q, dq + h / 2 * k1v)
-        k3q, k3v = dq + h / 2 * k2v, accel(t + h / 2, q + h / 2 * k2q, dq + h / 2 * k2v)
-        k4q, k4v = dq + h * k3v, accel((k + 1) * h, q + h * k3q, dq + h * k3v)   # t_(i+1), as the C loop
-        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        dq = dq + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        q, dq = plant_period(q, dq, u, t, k, h, substeps, accel, world.lag)
     return np.array(rows)
 
 
 def to_trajectory(prob: Problem, log: np.ndarray, case: int) -> Trajectory:
     n = prob.nq
     cols = lambda k: log[:, 1 + k * n:1 + (k + 1) * n]
-    k3 = cols(7) if log.shape[1] > 1 + 7 * n else None
+    has_k3 = log.shape[1] == 1 + 11 * n
+    k3 = cols(7) if has_k3 else None
     dqd = sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
+    m = 8 if has_k3 else 7                                   # qm, dqm, tau_cmd after D_hat[, k3]
     return Trajectory(prob.controller, case, log[:, 0], cols(0), cols(1), cols(2), cols(3), cols(4), cols(5),
-                      cols(6), k3, prob.h * prob.log_every, dqd=dqd)
+                      cols(6), k3, prob.h * prob.log_every, dqd=dqd, qm=cols(m), dqm=cols(m + 1), tau_cmd=cols(m + 2))
 
 
 def run_generated(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:

@@ -16,7 +16,7 @@ def numpy_loop(prob: simulate.Problem) -> np.ndarray:
     """Hand-written NumPy closed loop of SPEC §5: controller ``proposed`` (surface [40], u_r of
     [43]-[45], AFTDO [17], [28], [29], one explicit Euler step) on the 2-link point-mass arm of
     SPEC §1 (closed-form N, B, G, friction, tau_d, RK4 with the torque held). Same log as
-    :func:`ftsmc.runtime.simulate.run_c` (t, q, dq, qd, tau, s, D, D_hat, k3)."""
+    :func:`ftsmc.runtime.simulate.run_c` (t, q, dq, qd, tau, s, D, D_hat, k3, qm, dqm, tau_cmd)."""
     if prob.controller != "proposed" or prob.model != CTRL_MODEL:
         raise ValueError("numpy_loop implements controller proposed on arm2pm only")
     names = prob.robot.entries("proposed_step", "p")
@@ -58,7 +58,7 @@ def numpy_loop(prob: simulate.Problem) -> np.ndarray:
         if k % prob.log_every == 0:
             td = simulate.sines_eval(*prob.dist, nq, t)[0]
             D = accel(plant, q, dq, tau + td) - accel(nominal, q, dq, tau, friction=False)
-            rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, z2, k3]))
+            rows.append(np.concatenate([[t], q, dq, qd, tau, s, D, z2, k3, q, dq, tau]))   # qm, dqm, tau_cmd: exact sensing
         z1, z2, k3, uf = z1n, z2n, k3n, ufn
 
         def f(tt, qq, vv):
