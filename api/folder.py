@@ -148,9 +148,14 @@ def _record(folder: Path, cid: str) -> dict | None:
     return json.loads(p.read_text()) if p.is_file() else None
 
 
+WORLD_KEYS = ("sensing.", "actuator.", "plant.substeps")    # what ftsmc tune --set may change
+
+
 def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
-                scheduler: str | None = None, seed: int = 0, say=print) -> list:
-    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario."""
+                scheduler: str | None = None, seed: int = 0, say=print, overrides=()) -> list:
+    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario.
+    ``overrides``: ``sensing.*``, ``actuator.*``, ``plant.substeps`` (SPEC §13) for the closed loops
+    of the tuning (not written into the scenario; each record says which sensing it assumed)."""
     from ftsmc.runtime import robot as robot_mod, scenario, tune
     folder = Path(folder)
     marker = read_marker(folder)
@@ -164,8 +169,12 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
     tune.require_optuna()
     for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + [f"{TUNING}/{c}.json" for c in ids]:
         _check_ours(folder, marker, rel)                 # before the long work
+    for item in overrides:
+        if not item.partition("=")[0].strip().startswith(WORLD_KEYS):
+            raise FolderError(f"tune --set takes sensing.*, actuator.* and plant.substeps (the drive the gains are "
+                              f"tuned for; got {item!r}); hand-set other values with ftsmc new --set")
     robot = robot_mod.from_folder(folder)
-    scen = scenario.load(robot=robot)
+    scen = scenario.load(robot=robot, overrides=overrides)
     outcomes = []
     with _executor(scen, workers, scheduler) as evaluator:
         for cid in ids:
@@ -178,7 +187,8 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
                     raise
                 say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
                 continue
-            rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1)}
+            rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1),
+                   "sensing": scen.world.describe()}
             _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
             outcomes.append(o)
             say(f"tune {cid}: {o.comment()}")
@@ -235,6 +245,11 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
         L.append(f"| {cid} | {r['trials']} ({r['feasible_trials']}) | {c['settling']:.3g} | "
                  f"{c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} | {c['chatter']:.3g} | "
                  + ", ".join(f"{k} = {v:.4g}" for k, v in sorted(r["gains"].items())) + " |")
+    drives = {cid: r["sensing"] for cid, r in tuned.items() if not r.get("sensing", {"ideal": True})["ideal"]}
+    if drives:
+        from ftsmc.runtime.sensing import text
+        L += ["", "Tuned for a drive's sensing and actuation (SPEC §13, `ftsmc tune --set`; the scenario itself "
+              "keeps exact sensing): " + "; ".join(f"{cid}: {text(d)}" for cid, d in drives.items()) + "."]
     untuned = [c for c in tune.ALL if c not in tuned]
     if untuned:
         L += ["", f"Not tuned (no feasible trial within the budget, or not asked): {', '.join(untuned)}."]
@@ -283,6 +298,9 @@ def register(sub) -> None:
     t = sub.add_parser("tune", help="choose a robot folder's gains by closed loops (SPEC §11, Optuna)")
     t.add_argument("--robot", required=True, metavar="DIR", help="a robot folder made by ftsmc new")
     t.add_argument("--controller", default="all", help="a controller id of SPEC §6, or all (default)")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="the drive to tune for (SPEC §13): sensing.*, actuator.*, plant.substeps, "
+                        "e.g. --set sensing.preset=drive (repeatable)")
     _tune_args(t)
     t.set_defaults(run=_run_tune)
 
@@ -319,5 +337,5 @@ def _run_new(args) -> int:
 
 def _run_tune(args) -> int:
     tune_folder(args.robot, args.controller, args.trials, args.workers, args.scheduler,
-                say=lambda m: print(m, file=sys.stderr, flush=True))
+                say=lambda m: print(m, file=sys.stderr, flush=True), overrides=args.set)
     return 0

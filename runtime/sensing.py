@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .values import ScenarioError, keys, number, unknown
+from .values import ScenarioError, keys, number
 
 SENSING_KEYS = ("preset", "counts", "noise", "velocity", "cutoff_hz", "delay", "seed")
 ACTUATOR_KEYS = ("resolution", "bandwidth_hz")
@@ -121,6 +121,17 @@ class Drive:
                 "resolution": list(a.resolution), "bandwidth_hz": a.bandwidth_hz, "substeps": self.substeps}
 
 
+def text(d: dict) -> str:
+    """One line for a :meth:`Drive.describe` record (reports)."""
+    if d["ideal"]:
+        return "exact sensing, torque at once"
+    vel = "exact velocity" if d["velocity"] == "exact" else f"velocity by difference at {d['cutoff_hz']:g} Hz"
+    bw = "infinite bandwidth" if d["bandwidth_hz"] is None else f"bandwidth {d['bandwidth_hz']:g} Hz"
+    pre = f"preset {d['preset']}: " if d["preset"] else ""
+    return (f"{pre}counts {sorted(set(d['counts']))}, noise {sorted(set(d['noise']))}, {vel}, delay {d['delay']}, "
+            f"torque resolution {[float(f'{r:.3g}') for r in d['resolution']]}, {bw}, substeps {d['substeps']}")
+
+
 def ideal(n: int, h: float, prismatic=None) -> Drive:
     """Every entry off (SPEC §5's loop)."""
     return Drive(Sensing((0,) * n, (0.0,) * n), Actuator((0.0,) * n), 1, h, tuple(prismatic or (False,) * n))
@@ -162,8 +173,7 @@ def parse(raw: dict, n: int, h: float, tau_max, prismatic) -> Drive:
     substeps = _integer(plant.get("substeps", 1), "plant.substeps", 1, MAX_SUBSTEPS)
     preset = sens.get("preset")
     if preset is not None and preset not in PRESETS:
-        raise unknown(str(preset), "sensing.preset", PRESETS) if isinstance(preset, str) else \
-            ScenarioError(f"sensing.preset must be one of {', '.join(PRESETS)} (got {preset!r})")
+        raise ScenarioError(f"sensing.preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     sens, act = (_drive_defaults(sens, act, h, tau_max) if preset == "drive" else (sens, act))
     velocity = sens.get("velocity", "exact")
     if velocity not in VELOCITIES:

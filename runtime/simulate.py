@@ -182,4 +182,7 @@ def simulate(scen: Scenario | None = None, controller: str = "proposed", case: i
         raise ValueError(f"backend must be auto, c or python (got {backend!r})")
     prob = problem(scen, controller, case)
     log, entries = PLANTS[plant](prob, backend)
-    return replace(to_trajectory(prob, log, case), plant={"engine": plant, "model": prob.model, "entries": entries})
+    info = {"engine": plant, "model": prob.model, "entries": entries}
+    if scen.drive is not None:                   # what the loop's sensing and actuation were (SPEC §13)
+        info["sensing"] = scen.drive.describe()
+    return replace(to_trajectory(prob, log, case), plant=info)
