@@ -140,4 +140,5 @@ def test_cli_simulate_writes_csv_and_metrics(tmp_path):
     assert set(m) == set(metrics.KEYS) | {"joints"} and all(len(v) == 2 for v in m.values())
     assert m["joints"] == ["joint1", "joint2"]
     header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t", "q1", "q2"] and "D_hat2" in header and header[-1] == "k32"
+    assert header[:3] == ["t", "q1", "q2"] and "D_hat2" in header and header[15:17] == ["k31", "k32"]
+    assert header[17:] == ["qm1", "qm2", "dqm1", "dqm2", "tau_cmd1", "tau_cmd2"]     # SPEC §13: read, commanded
