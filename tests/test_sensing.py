@@ -236,3 +236,18 @@ def test_tune_set_takes_only_the_drive_and_records_it(tmp_path, monkeypatch):
     assert rec["sensing"]["preset"] == "drive" and rec["sensing"]["counts"] == [2**17] * 6
     assert rec["sensing"]["velocity"] == "difference" and rec["sensing"]["delay"] == 1
     assert "Tuned for a drive's sensing" in (folder / "tuning" / "report.md").read_text()
+
+
+# --- campaigns -----------------------------------------------------------------------------------
+def test_campaign_dimension_sets_sensing_without_a_table():
+    from ftsmc.runtime import robot as robot_mod
+    from ftsmc.runtime.campaign import spec
+    rob = robot_mod.load(None)
+    raw = scenario.base(rob)
+    assert "sensing" not in raw
+    spec.assign(raw, "sensing.counts", 4096, None, rob)
+    spec.assign(raw, "actuator.bandwidth_hz", 300.0, None, rob)
+    d = scenario.parse(raw, rob).drive
+    assert d.sensing.counts == (4096, 4096) and d.actuator.bandwidth_hz == 300.0
+    with pytest.raises(spec.CampaignError, match="the scenario has no table sensor"):
+        spec.assign(raw, "sensor.counts", 4096, None, rob)

@@ -55,6 +55,7 @@ _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samp
 _DISTS = {"uniform": 2, "loguniform": 2, "normal": 2, "choice": None}
 FIGURES = ("scaling", "ecdf", "pareto", "observers")     # runtime/campaign/figures.py
 _INITIAL = {"direction", "velocity_direction", "c", "cv", "case"}
+OPTIONAL_TABLES = ("sensing", "actuator")   # SPEC §13: tables a dimension may create
 MAX_TABLE_BYTES = 2**30           # runs.parquet's table in memory (as simulate.MAX_LOG_BYTES for a log)
 
 
@@ -260,6 +261,8 @@ def assign(scen: dict, key: str, value, scales: dict | None, robot: robot_mod.Ro
     else:
         *parents, leaf = key.split(".")
         node = scen
+        if parents and parents[0] in OPTIONAL_TABLES:
+            scen.setdefault(parents[0], {})            # off by default: a scenario need not have them
         for part in parents:
             if not isinstance(node.get(part), dict):
                 raise CampaignError(f"{key}: the scenario has no table {part}")
