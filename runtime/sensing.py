@@ -312,7 +312,15 @@ class World:
     """The physical world of one run around a controller: :meth:`read` gives what the step takes
     (q~ and, exact or estimated, q'), :meth:`actuate` turns the step's saturated torque into what
     the plant gets over the period, :meth:`applied` is the torque the plant feels at the period's
-    start (the lag's state, or the held command)."""
+    start (the lag's state, or the held command). One period, as loop.c runs it::
+
+        world = prob.world()                       # or World(scen.world, dq0, drive.noise(case, n_steps))
+        qm, dqm = world.read(k, q, dq)             # PIL: world.sense(k, q); the firmware estimates dq
+        tau = <the controller's step>(qm, dqm, ...)   # saturated
+        u = world.actuate(tau)                     # delayed, quantised
+        logged = world.applied(u).copy()           # what the plant feels at t_k
+        q, dq = plant_period(q, dq, u, k * h, k, h, drive.substeps, accel, world.lag)
+    """
 
     def __init__(self, drive: Drive, dq0, noise: np.ndarray | None = None):
         self.drive, self.noise = drive, noise
