@@ -312,7 +312,7 @@ def export_bundle(out: str | Path, controller: str = "proposed", precision: str 
         for rel, data in bundle.items():
             stage.write(rel, data)
     say(f"wrote {out}/ ({controller}, {precision}, {'baked' if bake_params else 'runtime'} parameters, "
-        f"tau_max = [{tau_max_c}])")
+        f"tau_max = [{tau_max_c}]" + ("" if drive.reads_velocity else ", reads q alone: velocity by difference") + ")")
     if all(math.isinf(v) for v in tau_max):
         say("note: no actuator limit (FTSMC_TAU_MAX = INFINITY): the step can command any torque")
     return out

@@ -301,7 +301,7 @@ def test_two_campaigns_started_at_once_one_is_refused(tmp_path):
     ('"plant.Fc" = {choice = [0.3, -0.2]}', "sample.plant.Fc = {choice = [0.3, -0.2]} at -0.2: plant.Fc[0] must be >= 0"),
     ('"ratio.m2" = {normal = [1.0, 1.0]}', "sample.ratio.m2 = {normal = [1.0, 1.0]} draws -"),
     ('[grid]\n"dist.amp" = [true]', "grid.dist.amp = True: dist.amp must be a finite number (got True)"),
-    ('[grid]\nhorizon = [5000.0]', "grid.horizon = 5000.0: the log would take 3.17 GiB"),
+    ('[grid]\nhorizon = [5000.0]', "grid.horizon = 5000.0: the log would take 4.28 GiB"),
     ('[grid]\n"gains.a" = [1.8, 2.0]\n"gains.b" = [1.5, 1.9]',
      "grid point gains.a = 1.8, gains.b = 1.9, sample 0: a - b = -0.1 violates a - b > 0"),
 ])
