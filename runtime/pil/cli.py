@@ -8,6 +8,8 @@ at all (runtime.files).
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import shutil
 import tempfile
 from pathlib import Path
@@ -111,8 +113,8 @@ def one_case(args, scen, case, stage, sub, work, elf, host, sizes, clock, veloci
                            baked=args.bake, controller=args.controller, model=prob.model, case=case,
                            plant=plant.engine, prob=prob, counts=counts, sizes=sizes, clock_mhz=clock, run=run,
                            equiv=equiv)
-    write_csv(traj, stage.path(sub + "trajectory.csv"),
-              [("qm", run.qm), ("dqm", run.dqm), ("tau_cmd", run.tau_cmd)], ".17g")   # exact: recomputable
+    write_csv(replace(traj, qm=run.qm, dqm=run.dqm, tau_cmd=run.tau_cmd), stage.path(sub + "trajectory.csv"),
+              ".17g")                                                                    # exact: recomputable
     stage.write(sub + "metrics.json", files.json_text(m))
     stage.write(sub + "plant.json", files.json_text(entries))
     stage.write(sub + "pil.json", files.json_text(info))
