@@ -228,5 +228,5 @@ int ftsmc_plant_period(int k, double h, double *q, double *dq, const double *tau
     sines(Kd, dist, t, td, 0, 0);
     sines(Kd, dist, t + 0.5 * h, td_half, 0, 0);
     sines(Kd, dist, (k + 1) * h, td_next, 0, 0);
-    return plant_rk4(h, q, dq, tau, p_plant, p_fric, stages);
+    return plant_rk4(h, q, dq, tau, p_plant, p_fric, stages, 0, 0);
 }
