@@ -142,72 +142,106 @@ class Plant:
         return out
 
 
+class Driven:
+    """MuJoCo as the true plant of one run, one control period at a time, under ``world``'s
+    actuator (runtime.sensing.World: delay and resolution already in the torque ``u`` it is
+    given; the lag added at each RK4 stage through the passive-force callback). Used by
+    :func:`run` and by ``ftsmc pil`` (runtime/pil/world.py): one implementation of the world.
+    A context manager: the callback is installed on entry and the previous one restored on exit."""
+
+    engine = "mujoco"
+
+    def __init__(self, prob: Problem, world):
+        self.mj = require()
+        robot, nq = prob.robot, prob.nq
+        self.prob, self.world = prob, world
+        self.sub, self.lag = world.drive.substeps, world.lag
+        self.plant = Plant(robot, prob.p_plant, prob.h / self.sub)
+        self.fwd = robot.cfunction("dynamics_forward")
+        self.fric = robot.entries("dynamics_forward", "p_friction")
+        pf = dict(zip(self.fric, prob.p_fric))
+        Fc = np.array([pf[f"Fc.{j}"] for j in robot.joints])
+        Fv = np.array([pf[f"Fv.{j}"] for j in robot.joints])
+        vs, vadr, lag = pf["vs"], self.plant.vadr, self.lag
+        self.zero_f = no_friction(robot)
+        self.held = held = {"u": np.zeros(nq), "t0": 0.0}   # the command and the start of the plant step (lag)
+
+        def passive(model, data):      # at every RK4 stage: tau_d(t) - F(q') (+ the lag's torque) of that stage
+            v = data.qvel[vadr]
+            data.qfrc_passive[vadr] += sines_eval(*prob.dist, nq, data.time)[0] - (Fc * np.tanh(v / vs) + Fv * v)
+            if lag is not None:
+                u = held["u"]
+                data.qfrc_passive[vadr] += u + (lag.tau_a - u) * np.exp(-lag.w * (data.time - held["t0"]))
+        self._passive = passive
+        d = self.plant.d
+        d.qpos[self.plant.qadr], d.qvel[vadr] = prob.q0, prob.dq0
+
+    def __enter__(self):
+        self._old = self.mj.get_mjcb_passive()
+        self.mj.set_mjcb_passive(self._passive)
+        return self
+
+    def __exit__(self, *exc):
+        self.mj.set_mjcb_passive(self._old)
+        return False
+
+    def state(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q') at t_k (MuJoCo's clock set to t_k)."""
+        d, p = self.plant.d, self.plant
+        d.time = k * self.prob.h
+        return d.qpos[p.qadr].copy(), d.qvel[p.vadr].copy()
+
+    def period(self, k: int, u: np.ndarray, tau_cmd: np.ndarray, log: bool):
+        """Advance over [t_k, t_k+1) with ``u`` held; when ``log``, (applied torque at t_k, D at t_k)."""
+        mj, m, d, p, lag, held = self.mj, self.plant.m, self.plant.d, self.plant, self.lag, self.held
+        t = k * self.prob.h
+        q, dq = d.qpos[p.qadr].copy(), d.qvel[p.vadr].copy()
+        held["u"], held["t0"] = u, t
+        d.qfrc_applied[p.vadr] = 0.0 if lag is not None else u
+        out = None
+        for j in range(self.sub):
+            if j == 0 and log:
+                applied = self.world.applied(u).copy()
+                mj.mj_forward(m, d)                              # true q'' at (t, q, q', applied)
+                out = applied, d.qacc[p.vadr] - np.ravel(self.fwd(q, dq, tau_cmd, self.prob.p_nom, self.zero_f)[0])
+                mj.mj_RungeKutta(m, d, 4)                        # mj_step without its mj_forward again
+            else:
+                mj.mj_step(m, d)
+            if lag is not None:
+                lag.advance(u)
+                held["t0"] = d.time
+        if not np.all(np.isfinite(d.qvel)):
+            raise SimulationError(f"{self.prob.controller}: MuJoCo state not finite at t = {t:.4f} s", t)
+        return out
+
+    def entries(self) -> dict[str, float]:
+        out = self.plant.entries()
+        out.update({n: float(v) for n, v in zip(self.fric, self.prob.p_fric)})
+        return out
+
+
 def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
     """The closed loop of SPEC §5 with MuJoCo as the plant; returns (log as simulate.run_c, plant
     entries). ``backend`` is the generated plant's option (the step is always the generated C)."""
-    mujoco = require()
-    robot = prob.robot
     world = prob.world()
-    sub, lag = world.drive.substeps, world.lag
-    plant = Plant(robot, prob.p_plant, prob.h / sub)
-    m, d = plant.m, plant.d
     nq, h = prob.nq, prob.h
-    step = robot.cfunction(f"{prob.controller}_step")
-    fwd = robot.cfunction("dynamics_forward")
-    fric = robot.entries("dynamics_forward", "p_friction")
-    pf = dict(zip(fric, prob.p_fric))
-    Fc = np.array([pf[f"Fc.{j}"] for j in robot.joints])
-    Fv = np.array([pf[f"Fv.{j}"] for j in robot.joints])
-    vs = pf["vs"]
-    zero_f = no_friction(robot)
+    step = prob.robot.cfunction(f"{prob.controller}_step")
     k3i = k3_index(prob)
-    vadr, qadr = plant.vadr, plant.qadr
-
-    held = {"u": np.zeros(nq), "t0": 0.0}     # the command and the start of the current plant step (lag)
-
-    def passive(model, data):          # at every RK4 stage: tau_d(t) - F(q') (+ the lag's torque) of that stage
-        v = data.qvel[vadr]
-        data.qfrc_passive[vadr] += sines_eval(*prob.dist, nq, data.time)[0] - (Fc * np.tanh(v / vs) + Fv * v)
-        if lag is not None:
-            u = held["u"]
-            data.qfrc_passive[vadr] += u + (lag.tau_a - u) * np.exp(-lag.w * (data.time - held["t0"]))
-
-    d.qpos[qadr], d.qvel[vadr] = prob.q0, prob.dq0
     x = initial_state(prob)
     rows = []
-    old = mujoco.get_mjcb_passive()
-    mujoco.set_mjcb_passive(passive)
-    try:
+    with Driven(prob, world) as plant:
         for k in range(prob.n_steps):
             t = k * h
-            d.time = t
-            q, dq = d.qpos[qadr].copy(), d.qvel[vadr].copy()
+            q, dq = plant.state(k)
             qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
             qm, dqm = world.read(k, q, dq)
             tau, xn, s, dhat, tau_raw = (np.ravel(v) for v in step(qm, dqm, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
             if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_raw)):
                 raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
-            u = world.actuate(tau)
-            held["u"], held["t0"] = u, t
-            d.qfrc_applied[vadr] = 0.0 if lag is not None else u
-            for j in range(sub):
-                if j == 0 and k % prob.log_every == 0:
-                    applied = world.applied(u).copy()
-                    mujoco.mj_forward(m, d)                              # true q'' at (t, q, q', applied)
-                    D = d.qacc[vadr] - np.ravel(fwd(q, dq, tau, prob.p_nom, zero_f)[0])
-                    rows.append(np.concatenate([[t], q, dq, qd, applied, s, D, dhat]
-                                               + ([x[k3i:k3i + nq]] if k3i >= 0 else []) + [qm, dqm, tau]))
-                    mujoco.mj_RungeKutta(m, d, 4)                        # mj_step without its mj_forward again
-                else:
-                    mujoco.mj_step(m, d)
-                if lag is not None:
-                    lag.advance(u)
-                    held["t0"] = d.time
+            out = plant.period(k, world.actuate(tau), tau, k % prob.log_every == 0)
+            if out is not None:
+                applied, D = out
+                rows.append(np.concatenate([[t], q, dq, qd, applied, s, D, dhat]
+                                           + ([x[k3i:k3i + nq]] if k3i >= 0 else []) + [qm, dqm, tau]))
             x = xn
-            if not np.all(np.isfinite(d.qvel)):
-                raise SimulationError(f"{prob.controller}: MuJoCo state not finite at t = {t:.4f} s", t)
-    finally:
-        mujoco.set_mjcb_passive(old)
-    entries = plant.entries()
-    entries.update({n: float(v) for n, v in zip(fric, prob.p_fric)})
-    return np.array(rows), entries
+    return np.array(rows), plant.entries()

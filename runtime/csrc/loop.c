@@ -88,6 +88,25 @@ static int plant_rk4(double h, double *q, double *dq, const double *tau, const d
     return 0;
 }
 
+/* The plant over one control period [k h, (k + 1) h): sub RK4 steps of h / sub with u held
+ * (through the lag state ta when not NULL). td holds tau_d at t = k h on entry and at (k + 1) h
+ * on return (so a caller looping over periods evaluates each time once). */
+static int plant_period(int k, double h, int sub, double *q, double *dq, const double *u, const double *pa,
+                        const double *pf, int Kd, const double *dist, double *td, double *ta, const double e[4]) {
+    double td_half[NQ], td_next[NQ], t = k * h, hs = h / sub;
+    const double *stages[4];
+    int j;
+    stages[0] = td; stages[1] = stages[2] = td_half; stages[3] = td_next;
+    for (j = 0; j < sub; ++j) {
+        double ts = j == 0 ? t : t + j * hs;
+        sines(Kd, dist, ts + 0.5 * hs, td_half, 0, 0);
+        sines(Kd, dist, j + 1 == sub ? (k + 1) * h : t + (j + 1) * hs, td_next, 0, 0);
+        if (plant_rk4(hs, q, dq, u, pa, pf, stages, ta, e)) return 1;
+        memcpy(td, td_next, sizeof td_next);
+    }
+    return 0;
+}
+
 /* The world vector of ftsmc.runtime.sensing.Drive.packed (SPEC §13). */
 enum { W_DIFF, W_ALPHA, W_DELAY, W_SUB, W_NOISE, W_EHALF, W_EFULL, W_LAG, W_HEAD };
 
@@ -114,16 +133,16 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
                       const double *q0, const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log,
                       const double *world, const double *noise, double *dline) {
     double q[NQ], dq[NQ], qd[NQ], dqd[NQ], ddqd[NQ], x[NX > 0 ? NX : 1], xn[NX > 0 ? NX : 1];
-    double tau[NQ], tau_raw[NQ], s[NQ], dhat[NQ], td[NQ], td_half[NQ], td_next[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    double tau[NQ], tau_raw[NQ], s[NQ], dhat[NQ], td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
     double qm[NQ], dqm[NQ], qprev[NQ], u[NQ], ta[NQ], e[4];
-    const double *stages[4], *enc = world + W_HEAD, *res_tau = world + W_HEAD + NQ;
+    const double *enc = world + W_HEAD, *res_tau = world + W_HEAD + NQ;
     const double *arg[STEP_ARG];
     double *res[STEP_RES];
     int iw[STEP_IW];
     double w[STEP_W];
-    int i, j, k, row = 0, diff = world[W_DIFF] != 0.0, delay = (int)world[W_DELAY], sub = (int)world[W_SUB];
+    int i, k, row = 0, diff = world[W_DIFF] != 0.0, delay = (int)world[W_DELAY], sub = (int)world[W_SUB];
     int lag = world[W_LAG] != 0.0;
-    double alpha = world[W_ALPHA], hs = h / sub;
+    double alpha = world[W_ALPHA];
     memset(zero_f, 0, sizeof zero_f);
     zero_f[NQ] = 1.0;                       /* vs: any positive value; Fc = Fv = 0 */
     memcpy(q, q0, sizeof q);
@@ -132,7 +151,6 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
     memset(ta, 0, sizeof ta);               /* the lag's torque, and the delay line's, start at 0 */
     e[0] = 1.0; e[1] = e[2] = world[W_EHALF]; e[3] = world[W_EFULL];
     if (NX > 0) memcpy(x, x0, sizeof(double) * NX);
-    stages[0] = td; stages[1] = stages[2] = td_half; stages[3] = td_next;
     sines(Kd, dist, 0.0, td, 0, 0);
     for (k = 0; k < n_steps; ++k) {
         double t = k * h;
@@ -185,13 +203,7 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
             ++row;
         }
         if (NX > 0) memcpy(x, xn, sizeof(double) * NX);
-        for (j = 0; j < sub; ++j) {         /* the plant over the period: sub RK4 steps of h / sub */
-            double ts = j == 0 ? t : t + j * hs;
-            sines(Kd, dist, ts + 0.5 * hs, td_half, 0, 0);
-            sines(Kd, dist, j + 1 == sub ? (k + 1) * h : t + (j + 1) * hs, td_next, 0, 0);
-            if (plant_rk4(hs, q, dq, u, p_plant, p_fric, stages, lag ? ta : 0, e)) return 1 + k;
-            memcpy(td, td_next, sizeof td);
-        }
+        if (plant_period(k, h, sub, q, dq, u, p_plant, p_fric, Kd, dist, td, lag ? ta : 0, e)) return 1 + k;
     }
     return 0;
 }
@@ -204,29 +216,27 @@ void ftsmc_reference(int k, double h, int Kr, const double *ref, double *qd, dou
     sines(Kr, ref, k * h, qd, dqd, ddqd);
 }
 
-/* The lumped disturbance the log holds at sample k: q''_true - q''_nominal at (q, dq, tau). */
-int ftsmc_lumped(int k, double h, const double *q, const double *dq, const double *tau, const double *p_nom,
-                 const double *p_plant, const double *p_fric, int Kd, const double *dist, double *D) {
+/* The lumped disturbance the log holds at sample k: q''_true at (q, dq, applied + tau_d) minus
+ * q''_nominal at (q, dq, cmd), the command the controller's observer saw. */
+int ftsmc_lumped(int k, double h, const double *q, const double *dq, const double *applied, const double *cmd,
+                 const double *p_nom, const double *p_plant, const double *p_fric, int Kd, const double *dist, double *D) {
     double td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
     int i;
     memset(zero_f, 0, sizeof zero_f);
     zero_f[NQ] = 1.0;
     sines(Kd, dist, k * h, td, 0, 0);
-    for (i = 0; i < NQ; ++i) tt[i] = tau[i] + td[i];
-    if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, tau, p_nom, zero_f, a_nom)) return 1;
+    for (i = 0; i < NQ; ++i) tt[i] = applied[i] + td[i];
+    if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, cmd, p_nom, zero_f, a_nom)) return 1;
     for (i = 0; i < NQ; ++i) D[i] = a_true[i] - a_nom[i];
     return 0;
 }
 
-/* One period [k h, (k + 1) h] of the true plant with tau held (RK4, the stage times above). */
-int ftsmc_plant_period(int k, double h, double *q, double *dq, const double *tau, const double *p_plant,
-                       const double *p_fric, int Kd, const double *dist) {
-    double td[NQ], td_half[NQ], td_next[NQ];
-    const double *stages[4];
-    double t = k * h;
-    stages[0] = td; stages[1] = stages[2] = td_half; stages[3] = td_next;
-    sines(Kd, dist, t, td, 0, 0);
-    sines(Kd, dist, t + 0.5 * h, td_half, 0, 0);
-    sines(Kd, dist, (k + 1) * h, td_next, 0, 0);
-    return plant_rk4(h, q, dq, tau, p_plant, p_fric, stages);
+/* One period [k h, (k + 1) h) of the true plant with u held: the closed loop's own plant_period
+ * (sub RK4 steps; ta: the actuator lag's state, updated, or NULL; e_half, e_full its factors). */
+int ftsmc_plant_period(int k, double h, int sub, double *q, double *dq, const double *u, const double *p_plant,
+                       const double *p_fric, int Kd, const double *dist, double *ta, double e_half, double e_full) {
+    double td[NQ], e[4];
+    e[0] = 1.0; e[1] = e[2] = e_half; e[3] = e_full;
+    sines(Kd, dist, k * h, td, 0, 0);
+    return plant_period(k, h, sub, q, dq, u, p_plant, p_fric, Kd, dist, td, ta, e);
 }

@@ -86,9 +86,9 @@ def run(args) -> int:
 
 def _loop(cmd, work: Path, args, name: str, scen, case: int, velocity: bool):
     prob = problem(scen, args.controller, case)
-    plant = world.PLANTS[args.plant](prob)
+    plant = world.PLANTS[args.plant](prob, prob.world())      # the scenario's sensing (runtime.sensing.World)
     with transport.Link(cmd, work, args.precision, name, args.timeout) as link:
-        run = loop.lockstep(link, prob, plant, world.Exact(), velocity)
+        run = loop.lockstep(link, prob, plant, velocity)
     return prob, plant, run
 
 
@@ -112,7 +112,7 @@ def one_case(args, scen, case, stage, sub, work, elf, host, sizes, clock, veloci
     info = report.pil_json(core=args.core, machine=machine, cpu=firmware.NAMES[args.core], precision=args.precision,
                            baked=args.bake, controller=args.controller, model=prob.model, case=case,
                            plant=plant.engine, prob=prob, counts=counts, sizes=sizes, clock_mhz=clock, run=run,
-                           equiv=equiv)
+                           equiv=equiv, sensing=scen.world.describe())
     write_csv(replace(traj, qm=run.qm, dqm=run.dqm, tau_cmd=run.tau_cmd), stage.path(sub + "trajectory.csv"),
               ".17g")                                                                    # exact: recomputable
     stage.write(sub + "metrics.json", files.json_text(m))

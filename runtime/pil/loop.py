@@ -1,11 +1,13 @@
 """The lockstep loop: one control period per exchange between the host's world and a firmware.
 
-Per sample k (t = k h): the plant's state goes through the sensing seam (what the drive reads),
-the reference at t is computed, one STEP frame goes to the firmware and its answer (the applied,
-saturated command, s, D_hat and the controller state) comes back; the seam turns the command
-into the torque the plant gets, and the plant advances one period. The log has simulate's
-columns (t, q, dq, qd, tau, s, D, D_hat[, k3]) and, beside them, what the controller read (qm,
-dqm: rounded to the bundle's precision, dqm = the q' it was given) and what it commanded.
+Per sample k (t = k h): the encoder reads the plant's q (runtime.sensing.World.sense), the
+reference at t is computed, one STEP frame (q~, q' only when the bundle reads it, qd, qd', qd'')
+goes to the firmware and its answer (the saturated command, s, D_hat, the velocity the step used
+and the controller state) comes back; the world's actuator turns the command into the torque
+the plant gets, and the plant advances one period. The log has simulate's columns (t, q, dq,
+qd, tau, s, D, D_hat[, k3]) and, beside them, what the controller read (qm, rounded to the
+bundle's precision), the velocity it used (dqm: the q' it was sent, or its own estimate) and
+what it commanded (tau_cmd).
 """
 from __future__ import annotations
 
@@ -34,33 +36,35 @@ class Run:
     wall_s: float
 
 
-def lockstep(link: Link, prob: Problem, plant, world, reads_velocity: bool = True) -> Run:
-    """Run ``prob.n_steps`` periods of ``plant`` against the firmware behind ``link``."""
+def lockstep(link: Link, prob: Problem, plant, reads_velocity: bool = True) -> Run:
+    """Run ``prob.n_steps`` periods of ``plant`` (its ``world``: the scenario's sensing) against
+    the firmware behind ``link``. The frame carries q' only when the bundle reads it."""
     nq, h = prob.nq, prob.h
-    real = link.real
+    real, world = link.real, plant.world
     rc, aux, _ = link.request(INIT, 0, np.concatenate([prob.q0, prob.dq0]))
     if rc != 0:
         raise PILError(f"{link.name}: ftsmc_init returned {rc}" + (f" (parameter index {aux - 1})" if aux else ""))
     k3i = k3_index(prob)
     rows, qms, dqms, cmds = [], [], [], []
     start = time.perf_counter()
-    for k in range(prob.n_steps):
-        qd, dqd, ddqd = plant.reference(k)
-        qm, vm = world.read(k, plant.q, plant.dq)
-        sent = [qm] + ([vm] if reads_velocity else []) + [qd, dqd, ddqd]
-        rc, _, out = link.request(STEP, k, np.concatenate(sent))
-        if rc != 0:
-            raise PILError(f"{link.name}: ftsmc_step returned {rc} ({STEP_CODES.get(rc, 'unknown')}) "
-                           f"at t = {k * h:.4f} s")
-        tau_cmd, s, dhat, x = out[:nq], out[nq:2 * nq], out[2 * nq:3 * nq], out[3 * nq:]
-        tau = np.asarray(world.apply(k, tau_cmd), float)
-        D = plant.lumped(k, tau)
-        rows.append(np.concatenate([[k * h], plant.q, plant.dq, qd, tau, s, D, dhat]
-                                   + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
-        qms.append(np.asarray(qm, real))
-        dqms.append(np.asarray(vm if vm is not None else np.full(nq, np.nan), real))
-        cmds.append(tau_cmd)
-        plant.advance(k, tau)
+    with plant:
+        for k in range(prob.n_steps):
+            qd, dqd, ddqd = plant.reference(k)
+            q, dq = plant.q.copy(), plant.dq.copy()
+            qm = world.sense(k, q)
+            sent = [qm] + ([dq] if reads_velocity else []) + [qd, dqd, ddqd]
+            rc, _, out = link.request(STEP, k, np.concatenate(sent))
+            if rc != 0:
+                raise PILError(f"{link.name}: ftsmc_step returned {rc} ({STEP_CODES.get(rc, 'unknown')}) "
+                               f"at t = {k * h:.4f} s")
+            tau_cmd, s, dhat, dqm, x = (out[:nq], out[nq:2 * nq], out[2 * nq:3 * nq], out[3 * nq:4 * nq],
+                                        out[4 * nq:])
+            applied, D = plant.period(k, tau_cmd)
+            rows.append(np.concatenate([[k * h], q, dq, qd, applied, s, D, dhat]
+                                       + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
+            qms.append(np.asarray(qm, real))
+            dqms.append(dqm)
+            cmds.append(tau_cmd)
     wall = time.perf_counter() - start
     _, stack, _ = link.request(END, prob.n_steps)
     link.finish()

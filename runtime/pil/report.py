@@ -73,11 +73,11 @@ def equivalence(controller: str, precision: str, pil: Trajectory, host: Trajecto
 
 def pil_json(*, core: str, machine: str, cpu: str, precision: str, baked: bool, controller: str, model: str,
              case: int, plant: str, prob: Problem, counts: np.ndarray, sizes: dict, clock_mhz: float,
-             run: Run, equiv: dict) -> dict:
+             run: Run, equiv: dict, sensing: dict) -> dict:
     period = clock_mhz * 1e6 * prob.h          # instructions one period holds at one per cycle
     return {
         "core": core, "cpu": cpu, "machine": machine, "precision": precision, "baked": baked,
-        "controller": controller, "model": model, "case": case, "plant": plant, "sensing": "exact",
+        "controller": controller, "model": model, "case": case, "plant": plant, "sensing": sensing,
         "steps": int(prob.n_steps), "h": prob.h,
         "instructions": {"min": int(counts.min()), "mean": float(counts.mean()), "max": int(counts.max()),
                          "counted_by": COUNTED_BY},

@@ -5,8 +5,9 @@
  *   host -> firmware  u32 magic "FPQ1", u32 kind, u32 seq, u32 nbytes, payload, u32 checksum
  *   firmware -> host  u32 magic "FPR1", u32 kind, u32 seq, i32 rc, u32 aux, u32 nbytes, payload, u32 checksum
  *   kind 1 INIT  payload q0, dq0                  -> rc of ftsmc_init, aux = ftsmc_bad_param + 1
- *   kind 2 STEP  payload q, [dq], qd, dqd, ddqd   -> rc of ftsmc_step, payload tau, s, d_hat, x
- *                (dq only when FTSMC_READS_VELOCITY: a bundle that estimates q' reads q alone)
+ *   kind 2 STEP  payload q, [dq], qd, dqd, ddqd   -> rc of ftsmc_step, payload tau, s, d_hat, v, x
+ *                (dq only when FTSMC_READS_VELOCITY: a bundle that estimates q' reads q alone;
+ *                v: the velocity the step used, the dq sent or the step's own estimate)
  *   kind 3 END   no payload                       -> aux = stack high-water mark (bytes), then exit
  * Reals are ftsmc_real (the bundle's precision). A malformed frame is answered with rc = -1 and
  * ends the program. */
@@ -27,7 +28,7 @@
 #define PIL_END 3UL
 #define PIL_ERR_FRAME (-1)
 #define NIN (FTSMC_NQ * (4 + FTSMC_READS_VELOCITY))
-#define NOUT (3 * FTSMC_NQ + FTSMC_NX)
+#define NOUT (4 * FTSMC_NQ + FTSMC_NX)
 #define REAL_BYTES(n) ((unsigned long)(n) * (unsigned long)sizeof(ftsmc_real))
 
 typedef unsigned long u32;           /* at least 32 bits; frames hold exactly 4 bytes */
@@ -124,13 +125,19 @@ int main(void)
         } else if (kind == PIL_STEP) {
             const ftsmc_real *q = in, *qd = in + FTSMC_NQ * (1 + FTSMC_READS_VELOCITY);
 #if FTSMC_READS_VELOCITY
-            rc = ftsmc_step(&ctrl, q, in + FTSMC_NQ, qd, qd + FTSMC_NQ, qd + 2 * FTSMC_NQ, out);
+            const ftsmc_real *dq = in + FTSMC_NQ;
 #else
-            rc = ftsmc_step(&ctrl, q, qd, qd + FTSMC_NQ, qd + 2 * FTSMC_NQ, out);
+            const ftsmc_real *dq = 0;   /* the step estimates dq from q (ftsmc.h): none is sent */
 #endif
+            rc = ftsmc_step(&ctrl, q, dq, qd, qd + FTSMC_NQ, qd + 2 * FTSMC_NQ, out);
             memcpy(out + FTSMC_NQ, ftsmc_last_s(&ctrl), REAL_BYTES(FTSMC_NQ));
             memcpy(out + 2 * FTSMC_NQ, ftsmc_last_d_hat(&ctrl), REAL_BYTES(FTSMC_NQ));
-            memcpy(out + 3 * FTSMC_NQ, ctrl.x, REAL_BYTES(FTSMC_NX));
+#if FTSMC_READS_VELOCITY
+            memcpy(out + 3 * FTSMC_NQ, dq, REAL_BYTES(FTSMC_NQ));
+#else
+            memcpy(out + 3 * FTSMC_NQ, ctrl.v, REAL_BYTES(FTSMC_NQ));   /* the estimate this step used */
+#endif
+            memcpy(out + 4 * FTSMC_NQ, ctrl.x, REAL_BYTES(FTSMC_NX));
             if (reply(kind, seq, rc, 0, out, NOUT) != 0) {
                 return 1;
             }
