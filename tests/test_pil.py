@@ -198,3 +198,112 @@ def test_firmware_that_stops_answering(tmp_path, capsys, monkeypatch):
     d = _fake_bin(tmp_path, "qemu-system-arm", FAKE_FIRMWARE.format(python=sys.executable))
     err = _fails(tmp_path, capsys, ["--timeout", "1"], monkeypatch, f"{d}:{os.environ['PATH']}")
     assert "did not answer step 0 within 1 s" in err
+
+
+# --------------------------------------------------------------------------- a drive's sensing
+DRIVE = ["sensing.preset=drive", "horizon=0.06"]          # 300 periods at h = 0.2 ms
+
+
+@pytest.fixture(scope="module")
+def ur3(tmp_path_factory):
+    """A robot folder made by ``ftsmc new`` from the UR3 as example-robot-data ships it (6 joints;
+    the project ships no UR3), gains untuned."""
+    from importlib import metadata
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("the UR3 as example-robot-data ships it: pip install -e '.[test]'")
+    urdf = dist.locate_file("cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur3_robot.urdf")
+    folder = tmp_path_factory.mktemp("ur3") / "ur3"
+    r = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "new", str(folder), "--urdf", str(urdf), "--no-tune"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr
+    return folder
+
+
+def _mujoco_accel(prob):
+    """q''(t, q, q', tau) of the true plant by MuJoCo (an engine ftsmc did not write): the
+    scenario's inertials, friction Fc tanh(q'/vs) + Fv q' and disturbance added as joint forces."""
+    mujoco = pytest.importorskip("mujoco")
+    from ftsmc.runtime.mujoco_plant import Plant
+    plant = Plant(prob.robot, prob.p_plant, prob.h)
+    m, d, n = plant.m, plant.d, prob.nq
+    pf = dict(zip(prob.robot.entries("dynamics_forward", "p_friction"), prob.p_fric))
+    Fc, Fv = (np.array([pf[f"{k}.{j}"] for j in prob.robot.joints]) for k in ("Fc", "Fv"))
+
+    def accel(t, q, dq, tau):
+        d.qpos[plant.qadr], d.qvel[plant.vadr] = q, dq
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[plant.vadr] = tau + sines_eval(*prob.dist, n, t)[0] - Fc * np.tanh(dq / pf["vs"]) - Fv * dq
+        mujoco.mj_forward(m, d)
+        return d.qacc[plant.vadr].copy()
+    return accel
+
+
+@pytest.mark.parametrize("robot,precision,core,bake", [("ur5", "double", "m7", False), ("ur5", "float", "m4f", True),
+                                                       ("ur3", "double", "m4f", True), ("ur3", "float", "m7", False)],
+                         ids=lambda v: str(v))
+def test_pil_under_a_drive(tmp_path, request, robot, precision, core, bake):
+    """``ftsmc pil`` with ``sensing.preset=drive`` (SPEC §13): the bundle reads q alone and
+    estimates q' in the firmware. From the log alone, in NumPy: the encoder reading (2^17
+    counts), the firmware's velocity estimate (the filter of SPEC §13), the delayed, quantised,
+    lagged torque; MuJoCo replays the applied torque to the logged joint trajectory; PIL equals
+    the host build of the same bundle under the same sensing."""
+    folder = request.getfixturevalue("ur3") if robot == "ur3" else robot
+    args = ["--precision", precision, "--core", core, "--robot", str(folder)] + (["--bake"] if bake else [])
+    info, log = _pil(tmp_path / "out", *args, sets=DRIVE)
+    header = (tmp_path / "out" / "firmware" / "include" / "ftsmc.h").read_text()
+    assert "#define FTSMC_READS_VELOCITY 0" in header
+    scen = scenario.load(None, DRIVE, robot=str(folder))
+    prob = simulate.problem(scen, "proposed", 1)
+    n, h = prob.nq, prob.h
+    q, dq, tau, qm, dqm, cmd = (_cols(log, k, n) for k in ("q", "dq", "tau", "qm", "dqm", "tau_cmd"))
+    assert len(log) == info["steps"] == prob.n_steps
+    s = info["sensing"]
+    assert (s["preset"], s["velocity"], s["delay"], s["counts"]) == ("drive", "difference", 1, [2**17] * n)
+    assert info["equivalence"]["holds"], info["equivalence"]
+    if precision == "double":
+        assert info["equivalence"]["max_abs_dq_rad"] <= EQUAL_Q
+        # and the simulate C loop (loop.c: its own encoder, filter, delay, lag) under the same drive
+        ref = simulate.to_trajectory(prob, simulate.run_c(replace(prob, log_every=1)), 1)
+        assert np.abs(ref.q - q).max() <= EQUAL_Q and np.abs(ref.dqm - dqm).max() <= 1e-6 * np.abs(dqm).max()
+
+    # the encoder: 2^17 counts per revolution, then the bundle's precision
+    rnd = (lambda v: v.astype(np.float32).astype(float)) if precision == "float" else (lambda v: v)
+    step = 2 * np.pi / 2**17
+    np.testing.assert_array_equal(qm, rnd(step * np.round(q / step)))
+    assert np.abs(qm - q).max() > 0.1 * step                 # (the reading is not q)
+
+    # the firmware's velocity estimate: v_k = v_(k-1) + alpha ((qm_k - qm_(k-1)) / h - v_(k-1)), v_0 = q'(0)
+    alpha = 1 - np.exp(-2 * np.pi * (0.1 / h) * h)
+    v = np.zeros_like(qm)
+    v[0] = prob.dq0
+    for k in range(1, len(v)):
+        v[k] = v[k - 1] + alpha * ((qm[k] - qm[k - 1]) / h - v[k - 1])
+    scale = np.abs(np.diff(qm, axis=0)).max() / h + np.abs(v).max()
+    eps = np.finfo(np.float32 if precision == "float" else np.float64).eps
+    assert np.abs(dqm - v).max() <= 16 * eps * scale
+    assert np.abs(dqm - dq).max() > 1e-3 * np.abs(dq).max()   # (an estimate, not the plant's q')
+
+    # the torque: one sample late, quantised to 1e-3 tau_max, through the 0.2 / h current loop
+    res = 1e-3 * np.asarray(scen.tau_max)
+    u = np.vstack([np.zeros(n), res * np.round(cmd[:-1] / res)])
+    e = np.exp(-2 * np.pi * (0.2 / h) * h)
+    ta = np.zeros_like(u)
+    for k in range(len(u) - 1):
+        ta[k + 1] = u[k] + (ta[k] - u[k]) * e
+    np.testing.assert_allclose(tau, ta, rtol=0, atol=1e-12 * np.abs(ta).max())
+
+    # the joint trajectory replayed from the log through MuJoCo: RK4 over each period, the
+    # torque at each stage the lag's closed form from the logged applied torque
+    accel = _mujoco_accel(prob)
+    for k in range(0, len(log) - 1, 7):
+        t = k * h
+        lag = lambda c: u[k] + (ta[k] - u[k]) * np.exp(-2 * np.pi * (0.2 / h) * c * h)
+        k1q, k1v = dq[k], accel(t, q[k], dq[k], ta[k])
+        k2q, k2v = dq[k] + h / 2 * k1v, accel(t + h / 2, q[k] + h / 2 * k1q, dq[k] + h / 2 * k1v, lag(0.5))
+        k3q, k3v = dq[k] + h / 2 * k2v, accel(t + h / 2, q[k] + h / 2 * k2q, dq[k] + h / 2 * k2v, lag(0.5))
+        k4q, k4v = dq[k] + h * k3v, accel(t + h, q[k] + h * k3q, dq[k] + h * k3v, lag(1.0))
+        qn = q[k] + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        dqn = dq[k] + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        assert np.abs(qn - q[k + 1]).max() <= 1e-11 and np.abs(dqn - dq[k + 1]).max() <= 1e-7
