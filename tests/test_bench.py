@@ -156,7 +156,7 @@ def test_quick_run_reports_every_key(tmp_path):
     text = md.read_text()
     for heading in ("## Machine", "## Goals", "## 1. Forward dynamics", "## 2. Controller step",
                     "## 3. Closed loop", "## 4. `derive-all`", "## 5. Robots from URDF", "## 6. Campaigns on Dask",
-                    "## 7. Dynamics for optimal control", "## 8. A robot of one's own",
+                    "## 7. Dynamics for optimal control", "## 8. A robot of one's own", "## 9. Operation counts",
                     "## Firmware (Cortex-M4F, QEMU mps2-an386)"):
         assert heading in text
 

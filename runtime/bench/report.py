@@ -4,7 +4,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from . import onboard, report_peers, report_robots
+from . import onboard, operations, report_peers, report_robots
 from .harness import measured, not_measured
 from .robots import ROBOTS
 
@@ -181,6 +181,8 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
         L += campaign_markdown(res["campaign"])
     L += report_peers.section(res)
     L += onboard.section(res)
+    if "ops" in res:
+        L += operations.section(res["ops"])
 
     if fw_section:
         L += [fw_section.rstrip(), ""]
