@@ -46,7 +46,8 @@ def _aba_spec(robot: RobotModel, name: str) -> FunctionSpec:
     prog = Program(defs=robot.defs)
     kin = spatial.kinematics(prog, robot.chain, robot.q)
     ports = dynamics_ports(robot)
-    ddq = spatial.aba(prog, robot.chain, kin, robot.dq, [t - f for t, f in zip(ports[2].symbols, robot.F)])
+    ddq = spatial.aba(prog, robot.chain, kin, robot.dq, [t - f for t, f in zip(ports[2].symbols, robot.F)],
+                      robot.q)
     return _spec(name, "Forward dynamics q'' = N^-1 (tau - B q' - G - F) by the articulated-body algorithm; "
                  "tau is the total joint torque.", ports, (("ddq", sp.Matrix(ddq)),), prog.defs)
 

@@ -221,14 +221,61 @@ def _blocks_times(IA, m):
     return _add(_mul(A, w), _mul(B, v)), _add(_tmul(B, w), _mul(C, v))
 
 
-def _inertia_to_parent(prog, R, p, IA):
-    """``X^T I X`` of a body whose frame sits at (R, p) in its parent: the inertia seen at the
-    parent's origin in the parent's frame (rotation, then the shift by p; symmetric halves once)."""
+def _rotated(prog, R, IA):
+    """``R A R^T, R B R^T, R C R^T`` of an inertia's blocks (symmetric halves of A, C once)."""
     A, B, C = IA
     RA, RC = _matmul(R, A), _matmul(R, C)
     A1 = _sym(prog, lambda i, j: _dot(RA[i], R[j]))
     C1 = _sym(prog, lambda i, j: _dot(RC[i], R[j]))
-    B1 = _full(prog, _matmul(_matmul(R, B), _transpose(R)))
+    return A1, _full(prog, _matmul(_matmul(R, B), _transpose(R))), C1
+
+
+def axis_turn(prog, jt, qk):
+    """The joint rotation of a revolute joint whose axis is a coordinate axis ``sigma e_k``, as
+    ``(k, i, j, c, s, ss, sc, c2)``: the plane (i, j) it turns, cos and sin of ``sigma q``, and
+    s^2, c s and c^2 - s^2 for the double-angle congruence (each once); None for any other joint."""
+    nz = [i for i, a in enumerate(jt.axis) if a != 0]
+    if jt.type != "revolute" or len(nz) != 1:
+        return None
+    k = nz[0]
+    c, s = prog.let(sp.cos(qk)), prog.let(sp.sin(qk))
+    s = s if jt.axis[k] > 0 else -s
+    ss, sc = prog.let(s * s), prog.let(c * s)
+    return k, (k + 1) % 3, (k + 2) % 3, c, s, ss, sc, prog.let(c * c - ss)
+
+
+def _turned(prog, turn, IA):
+    """``Q A Q^T, Q B Q^T, Q C Q^T`` for the rotation Q of :func:`axis_turn` in O(1) per block:
+    the axis entry is unchanged, the cross column and row rotate as 2-vectors, and the plane's
+    symmetric 2x2 part turns by the double angle (its skew part is invariant)."""
+    k, i, j, c, s, ss, sc, c2 = turn
+
+    def block(X, symmetric):
+        Y = [[None] * 3 for _ in range(3)]
+        Y[k][k] = X[k][k]
+        Y[i][k], Y[j][k] = prog.let(c * X[i][k] - s * X[j][k]), prog.let(s * X[i][k] + c * X[j][k])
+        if symmetric:
+            Y[k][i], Y[k][j] = Y[i][k], Y[j][k]
+            e, half = X[i][j], sp.S.Zero
+        else:
+            Y[k][i], Y[k][j] = prog.let(c * X[k][i] - s * X[k][j]), prog.let(s * X[k][i] + c * X[k][j])
+            e, half = prog.let((X[i][j] + X[j][i]) / 2), prog.let((X[i][j] - X[j][i]) / 2)
+        D = prog.let(X[i][i] - X[j][j])
+        u = prog.let(D * ss + 2 * e * sc)
+        Y[i][i], Y[j][j] = prog.let(X[i][i] - u), prog.let(X[j][j] + u)
+        eij = prog.let(e * c2 + D * sc)
+        Y[i][j], Y[j][i] = prog.let(eij + half), prog.let(eij - half)
+        return Y
+    A, B, C = IA
+    return block(A, True), block(B, False), block(C, True)
+
+
+def _inertia_to_parent(prog, R, p, IA, turn=None, R0=None):
+    """``X^T I X`` of a body whose frame sits at (R, p) in its parent: the inertia seen at the
+    parent's origin in the parent's frame (rotation, then the shift by p; symmetric halves once).
+    With ``turn`` (:func:`axis_turn`) and the constant ``R0`` (R = R0 Q), the joint's turn Q by the
+    double-angle congruence, then R0 (its exact zeros and ones fold away)."""
+    A1, B1, C1 = _rotated(prog, R, IA) if turn is None else _rotated(prog, R0, _turned(prog, turn, IA))
     P = _skew(p)
     Bp = _full(prog, [[B1[i][j] + _dot(P[i], [C1[k][j] for k in range(3)]) for j in range(3)] for i in range(3)])
     Ap = _sym(prog, lambda i, j: A1[i][j] - _dot(B1[i], [P[k][j] for k in range(3)]) + _dot(P[i], Bp[j]))
@@ -241,9 +288,10 @@ def _null(axis) -> set:
     return set(nz) if len(nz) == 1 else set()
 
 
-def aba(prog: Program, chain: Chain, kin, dq, tau) -> list[sp.Expr]:
+def aba(prog: Program, chain: Chain, kin, dq, tau, q=None) -> list[sp.Expr]:
     """Articulated-body algorithm (Featherstone 2008, Table 7.1): ``q''`` from tau in O(n), the
-    articulated inertias as 3x3 blocks ``[[A, B], [B^T, C]]`` (A, C symmetric) in body frames."""
+    articulated inertias as 3x3 blocks ``[[A, B], [B^T, C]]`` (A, C symmetric) in body frames;
+    with the joint angles ``q``, each inertia is turned by its joint by :func:`_turned`."""
     n = len(chain.joints)
     vs, cs, IA, pA, S = [], [], [], [], [_subspace(jt) for jt in chain.joints]
     for k, (body, (R, p)) in enumerate(zip(chain.bodies, kin)):
@@ -275,7 +323,8 @@ def aba(prog: Program, chain: Chain, kin, dq, tau) -> list[sp.Expr]:
         Ic = _blocks_times(Ia, cs[k])
         pa = _let2(prog, ([pA[k][0][i] + Ic[0][i] + Udn[i] * u[k] for i in range(3)],
                           [pA[k][1][i] + Ic[1][i] + Udf[i] * u[k] for i in range(3)]))
-        Ap, Bp, Cp = _inertia_to_parent(prog, *kin[k], Ia)
+        turn = axis_turn(prog, chain.joints[k], q[k]) if q is not None else None
+        Ap, Bp, Cp = _inertia_to_parent(prog, *kin[k], Ia, turn, [list(r) for r in chain.joints[k].R])
         A0, B0, C0 = IA[k - 1]
         IA[k - 1] = tuple([[X[i][j] + Y[i][j] for j in range(3)] for i in range(3)]
                           for X, Y in ((A0, Ap), (B0, Bp), (C0, Cp)))
