@@ -145,9 +145,15 @@ def _backward(prog, chain, kin, forces) -> list[sp.Expr]:
     return tau
 
 
-def transform_inertia(R, p, m, mc, I):
+def transform_inertia(R, p, m, mc, I, prog=None, turn=None, R0=None):
     """Mass, first moment and rotational inertia about the parent's origin, in the parent's frame,
-    of a body whose frame sits at (R, p) (parallel-axis theorem with first moments)."""
+    of a body whose frame sits at (R, p) (parallel-axis theorem with first moments). With ``turn``
+    (:func:`axis_turn`) and the constant ``R0`` (R = R0 Q): Q's double-angle congruence, then R0."""
+    if turn is not None:
+        k, i, j, c, s = turn[:5]
+        t = [None] * 3
+        t[k], t[i], t[j] = mc[k], prog.let(c * mc[i] - s * mc[j]), prog.let(s * mc[i] + c * mc[j])
+        R, mc, I = R0, t, _turned(prog, turn, (I, _skew(Z3), I))[0]
     h = _mul(R, mc)
     RI = [[_dot(R[i], [I[k][j] for k in range(3)]) for j in range(3)] for i in range(3)]
     IR = [[_dot(RI[i], R[j]) for j in range(3)] for i in range(3)]          # R I R^T
@@ -157,8 +163,9 @@ def transform_inertia(R, p, m, mc, I):
     return m, _add(h, _scale(p, m)), Ip
 
 
-def crba(prog: Program, chain: Chain, kin) -> sp.Matrix:
-    """Composite-rigid-body algorithm: the joint-space mass matrix N(q)."""
+def crba(prog: Program, chain: Chain, kin, q=None) -> sp.Matrix:
+    """Composite-rigid-body algorithm: the joint-space mass matrix N(q); with the joint angles
+    ``q``, each composite inertia is turned by its joint as in :func:`transform_inertia`."""
     n = len(chain.joints)
     comp = [None] * n
     acc = None
@@ -177,7 +184,8 @@ def crba(prog: Program, chain: Chain, kin) -> sp.Matrix:
                 Il[i][j] = Il[j][i] = prog.let(I[i][j])
         comp[k] = Body(b.name, m, tuple(mc), tuple(tuple(r) for r in Il))
         if k:
-            acc = transform_inertia(*kin[k], m, mc, Il)
+            turn = axis_turn(prog, chain.joints[k], q[k]) if q is not None else None
+            acc = transform_inertia(*kin[k], m, mc, Il, prog, turn, [list(r) for r in chain.joints[k].R])
     N = sp.zeros(n, n)
     for i in range(n):
         F = _let2(prog, _inertia_times(comp[i], _subspace(chain.joints[i])))
@@ -233,9 +241,11 @@ def _rotated(prog, R, IA):
 def axis_turn(prog, jt, qk):
     """The joint rotation of a revolute joint whose axis is a coordinate axis ``sigma e_k``, as
     ``(k, i, j, c, s, ss, sc, c2)``: the plane (i, j) it turns, cos and sin of ``sigma q``, and
-    s^2, c s and c^2 - s^2 for the double-angle congruence (each once); None for any other joint."""
+    s^2, c s and c^2 - s^2 for the double-angle congruence (each once); None for any other joint
+    and where the constant rotation R0 is not a signed permutation (there the fused R = R0 Q of
+    :func:`kinematics` costs fewer operations, as counted on the UR5)."""
     nz = [i for i, a in enumerate(jt.axis) if a != 0]
-    if jt.type != "revolute" or len(nz) != 1:
+    if jt.type != "revolute" or len(nz) != 1 or any(x not in (0, 1, -1) for row in jt.R for x in row):
         return None
     k = nz[0]
     c, s = prog.let(sp.cos(qk)), prog.let(sp.sin(qk))

@@ -279,7 +279,7 @@ def spatial_model(name, joints, q, dq, params, fp, F, chain: Chain) -> RobotMode
     :mod:`ftsmc.derive.spatial` on ``chain`` (one straight-line program, pruned per function)."""
     prog = Program()
     kin = spatial.kinematics(prog, chain, q)
-    N = spatial.crba(prog, chain, kin)
+    N = spatial.crba(prog, chain, kin, q)
     B = spatial.coriolis(prog, chain, kin, dq)
     zeros = [sp.S.Zero] * len(q)
     G = sp.Matrix(spatial.rnea(prog, chain, kin, zeros, zeros))
