@@ -11,7 +11,6 @@ from .. import scenario as scenario_mod
 from ..build import compiler, generated_dir, manifest, verified
 from .campaign import bench_campaign
 from .onboard import bench_onboard
-from .operations import bench_operations
 from .derive_all import bench_derive
 from .derivatives import bench_derivatives
 from .growth import bench_growth
@@ -84,6 +83,7 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
         res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
         rob = bench_robots(modes, pinocchio, work, robots)
         res.update(bench_derivatives(modes, pinocchio, work, robots), growth=bench_growth(modes, pinocchio, work))
+    from .operations import bench_operations          # lazily: `python -m` of that module imports this one
     res["ops"] = bench_operations(robots)
     res["fd_ns"].update(rob["fd_ns"])
     res["derive_s"].update(rob["derive_s"])
