@@ -242,7 +242,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26*a41);
   a26=(a26*a15);
   a16=(a16+a26);
-  a26=(a16*a02);
+  a26=(a02*a16);
   a28=(a28+a26);
   a26=1.2672916420800001e-01f;
   a26=(a26*a12);
@@ -258,7 +258,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=-2.1470862320799999e-01f;
   a32=(a24*a13);
   a16=(a16-a32);
-  a34=(a34*a02);
+  a34=(a02*a34);
   a16=(a16-a34);
   a34=(a09*a16);
   a32=(a36*a03);
@@ -291,13 +291,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24*a12);
   a31=(a31+a24);
   a32=(a32-a31);
+  a36=(a36*a02);
   a38=(a38*a17);
   a39=(a39*a15);
   a38=(a38+a39);
   a41=(a41*a14);
   a38=(a38-a41);
   a36=(a36*a38);
-  a36=(a36*a02);
   a32=(a32+a36);
   a36=(a10*a32);
   a34=(a34-a36);
@@ -314,10 +314,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a38);
   a41=(a41*a12);
   a03=(a03-a41);
-  a40=(a40*a02);
-  a03=(a03-a40);
-  a40=(a26*a03);
-  a34=(a34+a40);
+  a02=(a02*a40);
+  a03=(a03-a02);
+  a02=(a26*a03);
+  a34=(a34+a02);
   a34=(a00*a34);
   a20=(a20-a34);
   if (res[0]!=0) res[0][0]=a20;

@@ -243,7 +243,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28*a45);
   a28=(a28*a14);
   a15=(a15+a28);
-  a28=(a15*a02);
+  a28=(a02*a15);
   a33=(a33+a28);
   a28=arg[1]? arg[1][22] : 0;
   a24=(a17*a28);
@@ -258,7 +258,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=arg[1]? arg[1][23] : 0;
   a35=(a12*a28);
   a15=(a15-a35);
-  a37=(a37*a02);
+  a37=(a02*a37);
   a15=(a15-a37);
   a37=(a08*a15);
   a35=(a39*a03);
@@ -290,13 +290,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a17*a28);
   a46=(a46+a28);
   a35=(a35-a46);
+  a39=(a39*a02);
   a16=(a16*a41);
   a42=(a42*a14);
   a16=(a16+a42);
   a45=(a45*a13);
   a16=(a16-a45);
   a39=(a39*a16);
-  a39=(a39*a02);
   a35=(a35+a39);
   a39=(a09*a35);
   a37=(a37-a39);
@@ -313,10 +313,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a16);
   a17=(a17*a45);
   a03=(a03-a17);
-  a43=(a43*a02);
-  a03=(a03-a43);
-  a43=(a24*a03);
-  a37=(a37+a43);
+  a02=(a02*a43);
+  a03=(a03-a02);
+  a02=(a24*a03);
+  a37=(a37+a02);
   a00=(a00*a37);
   a01=(a01-a00);
   if (res[0]!=0) res[0][0]=a01;

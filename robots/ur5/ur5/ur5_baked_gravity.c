@@ -216,15 +216,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a23+a10);
   a24=(a24*a23);
   a26=(a26+a24);
+  a00=(a00*a01);
+  a02=(a02+a00);
+  a07=(a07*a02);
   a25=(a25*a03);
   a03=(a20*a18);
   a25=(a25+a03);
   a03=(a12*a17);
   a25=(a25-a03);
   a07=(a07*a25);
-  a00=(a00*a01);
-  a02=(a02+a00);
-  a07=(a07*a02);
   a26=(a26+a07);
   if (res[0]!=0) res[0][0]=a26;
   a09=(a09*a11);

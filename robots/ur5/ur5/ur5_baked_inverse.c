@@ -629,8 +629,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055+a012);
   a037=(a037*a027);
   a055=(a055+a037);
-  a002=(a002*a084);
   a002=(a002*a028);
+  a002=(a002*a084);
   a055=(a055+a002);
   a005=(a005*a055);
   a003=(a003+a005);
@@ -655,7 +655,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a098=(a005*a098);
   a016=(a007*a016);
   a098=(a098-a016);
-  a016=(a084*a028);
+  a016=(a028*a084);
   a098=(a098+a016);
   a016=(a018*a027);
   a098=(a098-a016);

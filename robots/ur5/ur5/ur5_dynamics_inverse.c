@@ -958,8 +958,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a062-a009);
   a040=(a040*a031);
   a062=(a062+a040);
-  a055=(a055*a128);
   a055=(a055*a032);
+  a055=(a055*a128);
   a062=(a062+a055);
   a005=(a005*a062);
   a003=(a003+a005);
@@ -992,7 +992,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a018+a013);
   a013=(a096*a019);
   a018=(a018+a013);
-  a013=(a128*a032);
+  a013=(a032*a128);
   a018=(a018+a013);
   a013=(a100*a031);
   a018=(a018-a013);
