@@ -33,7 +33,9 @@ def _check_budget(trials, workers) -> None:
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise FolderError(f"--trials must be an integer >= 1 (got {trials!r})")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
-        raise FolderError(f"--workers must be >= 0 (got {workers})")
+        raise FolderError(f"--workers must be >= 0 (got {workers!r})")
+    from ftsmc.runtime.campaign import execute
+    execute.check_workers(workers)
 
 
 def read_marker(folder: Path) -> dict | None:
@@ -43,34 +45,50 @@ def read_marker(folder: Path) -> dict | None:
     try:
         m = json.loads(p.read_text())
         assert m.get("generator") == "ftsmc new" and isinstance(m.get("files"), dict)
+        assert all(isinstance(v, str) for v in m["files"].values())
+        assert isinstance(m.get("previous", {}), dict) and isinstance(m.get("journals", []), list)
         return m
     except (ValueError, AssertionError, AttributeError):
         raise FolderError(f"{folder}: {MARKER} is corrupt (not written by ftsmc new); remove it or choose another folder") from None
 
 
+def _marker_text(marker: dict) -> str:
+    if not marker.get("previous"):
+        marker.pop("previous", None)
+    return json.dumps(marker, indent=1, sort_keys=True) + "\n"
+
+
 def _write_marker(folder: Path, marker: dict) -> None:
     from ftsmc.runtime import files
-    files.write_atomic(folder / MARKER, json.dumps(marker, indent=1, sort_keys=True) + "\n")
+    files.write_atomic(folder / MARKER, _marker_text(marker))
+
+
+def _known(marker: dict, rel: str) -> set:
+    """The sha256 ``rel`` may have: the one recorded, and the one before a write a kill interrupted."""
+    return {marker["files"].get(rel), marker.get("previous", {}).get(rel)} - {None}
 
 
 def _check_ours(folder: Path, marker: dict, rel: str) -> None:
     """``rel`` may be written: absent, or unchanged since ftsmc wrote it."""
     path = folder / rel
-    if path.exists():
-        known = marker["files"].get(rel)
-        if known is None or _sha(path.read_bytes()) != known:
-            raise FolderError(f"{path} was not written by ftsmc (or was edited since); move your changes to a "
-                              "file given with --scenario, or remove it")
+    if path.exists() and (not path.is_file() or _sha(path.read_bytes()) not in _known(marker, rel)):
+        raise FolderError(f"{path} was not written by ftsmc (or was edited since); move your changes to a "
+                          "file given with --scenario, or remove it")
 
 
 def _own(folder: Path, marker: dict, rel: str, data: bytes) -> None:
-    """Write ``rel`` (atomically) if it is ours (:func:`_check_ours`)."""
+    """Write ``rel`` (atomically) if it is ours (:func:`_check_ours`), recorded in the marker before
+    it is written (a kill in between leaves a file the marker still accepts)."""
     from ftsmc.runtime import files
     _check_ours(folder, marker, rel)
     path = folder / rel
     path.parent.mkdir(parents=True, exist_ok=True)
-    files.write_atomic(path, data)
+    if path.is_file():
+        marker.setdefault("previous", {})[rel] = _sha(path.read_bytes())
     marker["files"][rel] = _sha(data)
+    _write_marker(folder, marker)
+    files.write_atomic(path, data)
+    marker.get("previous", {}).pop(rel, None)
 
 
 def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
@@ -92,12 +110,52 @@ def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
     return scenario_rules.render(choices, gains, notes, over or None, marks)
 
 
+def _basis(robot, marker: dict) -> tuple[str, str]:
+    """(what tuning results hold for: the model's manifest entry and the scenario before tuning,
+    that scenario's text)."""
+    text = scenario_text(robot, marker, {})
+    return _sha((json.dumps(robot.entry, sort_keys=True) + text).encode()), text
+
+
+def _old_basis(folder: Path, marker: dict) -> str | None:
+    """The basis of the folder as it is (recorded, or recomputed for a folder made before it was)."""
+    if "basis" in marker:
+        return marker["basis"]
+    from ftsmc.runtime import robot as robot_mod
+    try:
+        return _basis(robot_mod.from_folder(folder, "DIR"), marker)[0]
+    except Exception:                                # a model that no longer loads: nothing to keep
+        return None
+
+
+def _check_gains(robot, text: str) -> None:
+    """Every controller's gain conditions (e.g. 1 < b < 2) on the folder's scenario ``text``."""
+    import tomllib
+    from ftsmc.runtime import problem, scenario
+    scen = scenario.parse(tomllib.loads(text), robot)
+    for cid in robot.controllers:
+        try:
+            problem.check_conditions(robot.function(f"{cid}_step"), scen.controller_values(cid))
+        except ValueError as e:
+            where = "[gains]" if cid == "proposed" else f"[gains] with [controllers.{cid}]"
+            raise FolderError(f"--set/--scenario: controller {cid} ({where}): {e}") from None
+
+
+def _journals(folder: Path, marker: dict) -> set[str]:
+    """Tuning journals of ours in the folder (listed; a folder made before they were: tune's names)."""
+    from ftsmc.runtime.tune import ALL
+    names = marker.get("journals", [f"{TUNING}/{c}.journal" for c in ALL])
+    return {rel for rel in names if (folder / rel).is_file()}
+
+
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int = DEFAULT_TRIALS, workers: int | None = None,
         scheduler: str | None = None, say=print) -> Path:
     """Make the robot folder ``folder`` from ``urdf`` (see the module docstring); returns it.
     ``overrides``: hand-set scenario values (TOML data) over the rules' (``limits.tau_max`` also
-    stands for a URDF without efforts)."""
+    stands for a URDF without efforts). The folder is written whole (staged beside it, then
+    swapped in); a remake whose model or scenario changed drops the tuning made for the old one."""
+    import tempfile
     from ftsmc.derive import cli as derive_cli
     from ftsmc.derive.robots import from_urdf
     from ftsmc.runtime import files, robot as robot_mod, scenario
@@ -105,29 +163,47 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     folder = files.out_dir(folder, "DIR")
     overrides = dict(overrides or {})
     scenario.check_keys(overrides)
-    marker = read_marker(folder)
-    if marker is None and folder.is_dir() and any(folder.iterdir()):
+    old = read_marker(folder)
+    if old is None and folder.is_dir() and any(folder.iterdir()):
         raise FolderError(f"DIR {folder} is not empty and is not a robot folder (no {MARKER}); choose an empty or new folder")
-    if marker is not None:
-        _check_ours(folder, marker, SCENARIO)
-    files.check_writable(folder, "DIR")
-    t0 = time.perf_counter()
-    model = from_urdf(urdf, name, tip, lock or {})
-    for note in model.info.get("notes", ()):
-        say(f"note: {note}")
-    say(f"deriving {model.name} ({model.n} joints) with every controller ...")
-    rendered = derive_cli.render_all([(model, True)], progress=False, baked=(model.name,))   # + baked dynamics
-    keep = (marker or {}).get("overrides", {}) if not overrides else overrides    # a remake keeps the hand-set values
-    marker = marker or {"generator": "ftsmc new", "files": {}}
-    marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=keep)
-    tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
-    import tempfile
-    with tempfile.TemporaryDirectory(prefix="ftsmc-new-") as tmp:       # every check before DIR is touched
-        derive_cli.write(rendered, Path(tmp))
-        text = scenario_text(robot_mod.from_folder(tmp, "DIR"), marker, tuned)
-    derive_cli.write(rendered, folder)
-    _own(folder, marker, SCENARIO, text.encode())
-    _write_marker(folder, marker)
+    with files.Lock(folder, "ftsmc new or tune"):
+        if old is not None:
+            _check_ours(folder, old, SCENARIO)
+        files.check_writable(folder, "DIR")
+        t0 = time.perf_counter()
+        model = from_urdf(urdf, name, tip, lock or {})
+        for note in model.info.get("notes", ()):
+            say(f"note: {note}")
+        say(f"deriving {model.name} ({model.n} joints) with every controller ...")
+        rendered = derive_cli.render_all([(model, True)], progress=False, baked=(model.name,))   # + baked dynamics
+        keep = (old or {}).get("overrides", {}) if not overrides else overrides    # a remake keeps the hand-set values
+        marker = {k: v for k, v in (old or {}).items() if k not in ("files", "previous", "journals")}
+        marker.update(generator="ftsmc new", files={}, urdf=Path(urdf).name, name=model.name, tip=tip,
+                      lock=dict(lock or {}), overrides=keep)
+        with tempfile.TemporaryDirectory(prefix="ftsmc-new-") as tmp:       # every check before DIR is touched
+            derive_cli.write(rendered, Path(tmp))
+            robot = robot_mod.from_folder(tmp, "DIR")
+            marker["basis"], text = _basis(robot, marker)
+            stale = old is not None and _old_basis(folder, old) != marker["basis"]
+            tuned = {} if old is None or stale else tuned_records(folder, old)
+            text = scenario_text(robot, marker, tuned) if tuned else text
+            _check_gains(robot, text)
+        kept = {rel: (folder / rel).read_bytes() for rel in (old or {}).get("files", {})
+                if rel.startswith(f"{TUNING}/") and not stale and (folder / rel).is_file()}
+        dropped = sorted(rel for rel in (old or {}).get("files", {}) if rel.startswith(f"{TUNING}/") and stale)
+        stage = files.Staged(folder, MARKER, option="DIR", body=lambda produced: json.loads(_marker_text(marker)))
+        stage.owned |= derive_cli._owned(stage.real)              # the old model's files (its manifest's list)
+        if stale:
+            stage.owned |= _journals(folder, old)                    # studies of the old model or scenario
+        else:
+            marker["journals"] = sorted(_journals(folder, old or {"journals": []}))
+        with stage:
+            for rel, data in {**rendered, **kept, SCENARIO: text.encode()}.items():
+                stage.write(rel, data)
+            marker["files"].update({rel: _sha(d) for rel, d in kept.items()})
+            marker["files"][SCENARIO] = _sha(text.encode())
+    if dropped:
+        say(f"note: the model or scenario changed: the tuning made for the old one was dropped ({', '.join(dropped)})")
     say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
         f"({time.perf_counter() - t0:.0f} s)")
     if tune:
@@ -138,54 +214,117 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     return folder
 
 
-def tuned_ids(folder: Path) -> list[str]:
-    from ftsmc.runtime.tune import ALL
-    return [c for c in ALL if (Path(folder) / TUNING / f"{c}.json").is_file()]
+def tuned_ids(folder: Path, marker: dict | None = None) -> list[str]:
+    return list(tuned_records(folder, marker or read_marker(folder) or {"files": {}}))
 
 
 def _record(folder: Path, cid: str) -> dict | None:
-    p = Path(folder) / TUNING / f"{cid}.json"
-    return json.loads(p.read_text()) if p.is_file() else None
+    return tuned_records(folder, read_marker(folder) or {"files": {}}).get(cid)
+
+
+RECORD_KEYS = {"gains": dict, "comment": str, "check": dict, "trials": int, "feasible_trials": int}
+CHECK_KEYS = ("settling", "peak_ratio", "chatter")
+
+
+def tuned_records(folder: Path, marker: dict) -> dict[str, dict]:
+    """The tuning records ftsmc wrote (listed in the marker, unchanged), each checked; a record
+    the marker does not list is not ours and is ignored."""
+    from ftsmc.runtime import scenario, tune
+    out = {}
+    for cid in tune.ALL:
+        rel = f"{TUNING}/{cid}.json"
+        p = Path(folder) / rel
+        if rel not in marker["files"] or not p.is_file():
+            continue
+        _check_ours(Path(folder), marker, rel)
+        bad = f"{p} is not a tuning record of ftsmc tune"
+        try:
+            rec = json.loads(p.read_text())
+        except (ValueError, UnicodeDecodeError):
+            raise FolderError(f"{bad} (not JSON); remove it (tune {cid} again)") from None
+        why = _record_problem(rec, scenario.gain_names())
+        if why:
+            raise FolderError(f"{bad} ({why}); remove it (tune {cid} again)")
+        out[cid] = rec
+    return out
+
+
+def _record_problem(rec, gains) -> str | None:
+    import math
+    if not isinstance(rec, dict):
+        return f"a JSON {type(rec).__name__}, not an object"
+    for key, kind in RECORD_KEYS.items():
+        if not isinstance(rec.get(key), kind) or isinstance(rec.get(key), bool):
+            return f"{key} missing or not a {kind.__name__}"
+    for k, v in rec["gains"].items():
+        if k not in gains or isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return f"gains.{k} = {v!r} is not a finite value of a known gain"
+    for key in CHECK_KEYS:
+        if isinstance(rec["check"].get(key), bool) or not isinstance(rec["check"].get(key), (int, float)):
+            return f"check.{key} missing or not a number"
+    for part in ("check", "start"):
+        per = (rec.get(part) or {}).get("per_case", [])
+        if part in rec and rec[part] is not None and (not isinstance(rec[part], dict) or not isinstance(per, list)
+                                                      or not all(isinstance(x, (int, float)) for x in per)):
+            return f"{part}.per_case is not a list of numbers"
+    return None
+
+
+def check_not_shipped(robot) -> None:
+    """Refuse to write into a robot shipped inside the installed package (the API's Arm.tune)."""
+    from ftsmc.runtime.build import robots_dir
+    root = Path(robot.root).resolve()
+    if root.parent == robots_dir().resolve():
+        raise FolderError(f"robot {robot.name} is shipped inside the ftsmc package ({root}): tuning would rewrite "
+                          f"it; make a folder of your own with ftsmc.new(DIR, urdf=...) and tune that")
 
 
 def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
                 scheduler: str | None = None, seed: int = 0, say=print) -> list:
-    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario."""
-    from ftsmc.runtime import robot as robot_mod, scenario, tune
+    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario,
+    each file recorded in the marker as it is written; the folder is locked meanwhile."""
+    from ftsmc.runtime import files, robot as robot_mod, scenario, tune
     folder = Path(folder)
     marker = read_marker(folder)
     if marker is None:
         raise FolderError(f"--robot {folder}: not a robot folder made by ftsmc new (no {MARKER})")
+    if not isinstance(controller, str):
+        raise FolderError(f"--controller must be a controller id or all (got {controller!r})")
     ids = list(tune.ALL) if controller == "all" else [controller]
     for cid in ids:
         if cid not in tune.SPACE:
             raise FolderError(f"--controller must be one of {', '.join(tune.SPACE)} or all (got {cid!r})")
     _check_budget(trials, workers)
     tune.require_optuna()
-    for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + [f"{TUNING}/{c}.json" for c in ids]:
-        _check_ours(folder, marker, rel)                 # before the long work
-    robot = robot_mod.from_folder(folder)
-    scen = scenario.load(robot=robot)
-    outcomes = []
-    with _executor(scen, workers, scheduler) as evaluator:
-        for cid in ids:
-            t0 = time.perf_counter()
-            try:
-                o = tune.run(scen, cid, folder / TUNING, trials, seed, evaluator,
-                             progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"))
-            except tune.TuneError as e:
-                if controller != "all":
-                    raise
-                say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
-                continue
-            rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1)}
-            _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
-            outcomes.append(o)
-            say(f"tune {cid}: {o.comment()}")
-    tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
-    _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
-    _report(folder, marker, robot, tuned, outcomes)
-    _write_marker(folder, marker)
+    with files.Lock(folder, "ftsmc new or tune"):
+        marker = read_marker(folder)                     # as the holder of the lock sees it
+        for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + [f"{TUNING}/{c}.json" for c in ids]:
+            _check_ours(folder, marker, rel)                 # before the long work
+        tuned_records(folder, marker)
+        robot = robot_mod.from_folder(folder)
+        scen = scenario.load(robot=robot)
+        marker["journals"] = sorted(set(marker.get("journals", [])) | {f"{TUNING}/{c}.journal" for c in ids})
+        _write_marker(folder, marker)
+        outcomes = []
+        with _executor(scen, workers, scheduler) as evaluator:
+            for cid in ids:
+                t0 = time.perf_counter()
+                try:
+                    o = tune.run(scen, cid, folder / TUNING, trials, seed, evaluator,
+                                 progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"))
+                except tune.TuneError as e:
+                    if controller != "all":
+                        raise
+                    say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
+                    continue
+                rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1)}
+                _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
+                outcomes.append(o)
+                say(f"tune {cid}: {o.comment()}")
+        tuned = tuned_records(folder, marker)
+        _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
+        _report(folder, marker, robot, tuned, outcomes)
+        _write_marker(folder, marker)
     return outcomes
 
 
@@ -298,9 +437,12 @@ def _lock(items) -> dict:
     for item in items:
         joint, sep, val = item.partition("=")
         try:
-            out[joint] = float(val) if sep and joint else float("x")
+            value = float(val) if sep and joint else float("x")
         except ValueError:
             raise FolderError(f"--lock must look like JOINT=VALUE with a number (got {item!r})") from None
+        if joint in out:
+            raise FolderError(f"--lock {joint} is given twice ({out[joint]!r} and {value!r}); give it once")
+        out[joint] = value
     return out
 
 

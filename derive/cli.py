@@ -164,9 +164,12 @@ class _UrdfAction(argparse.Action):
         elif self.dest == "lock":
             joint, sep, val = value.partition("=")
             try:
-                robots[-1]["lock"][joint] = float(val) if sep and joint else float("x")
+                v = float(val) if sep and joint else float("x")
             except ValueError:
                 raise UsageError(f"--lock must look like JOINT=VALUE with a number (got {value!r})") from None
+            if joint in robots[-1]["lock"]:
+                raise UsageError(f"--lock {joint} is given twice ({robots[-1]['lock'][joint]!r} and {v!r}); give it once")
+            robots[-1]["lock"][joint] = v
         elif self.dest == "controllers":
             robots[-1]["ctrl"] = True
         elif self.dest == "bake":

@@ -46,6 +46,8 @@ class Folder:
             raise BuildError(f"{path} is not valid JSON (corrupt, e.g. an interrupted derive-all): run derive-all") from None
         if not isinstance(man, dict) or not isinstance(man.get("functions"), dict) or not isinstance(man.get("models"), dict):
             raise BuildError(f"{path} is not a derive-all manifest (no models and functions)")
+        from .manifest_check import check
+        check(path, man)
         return cls(root, man)
 
     def verified(self, rel: str, sha256: str) -> bytes:

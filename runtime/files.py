@@ -127,8 +127,9 @@ class Staged:
     are removed."""
 
     def __init__(self, folder, marker: str, force: bool = False, meta: dict | None = None,
-                 option: str = "--out"):
+                 option: str = "--out", body=None):
         self.folder = out_dir(folder, option)
+        self.body = body or (lambda produced: {**self.meta, "files": produced})   # the marker's content
         self.real = Path(os.path.realpath(self.folder))        # a symlinked --out: its target
         self.marker, self.meta, self.force, self.option = marker, dict(meta or {}), force, option
         if self.real.parent.is_dir():
@@ -175,8 +176,7 @@ class Staged:
             why = _carry(self.real, self.root, produced, self.owned | {self.marker}, self.force)
             if why:
                 raise self._refuse(why)
-        body = {**self.meta, "files": produced}
-        write_atomic(self.root / self.marker, json.dumps(body, indent=1, sort_keys=True) + "\n")
+        write_atomic(self.root / self.marker, json.dumps(self.body(produced), indent=1, sort_keys=True) + "\n")
         if self.real.is_dir():
             os.chmod(self.root, stat.S_IMODE(self.real.stat().st_mode))
             _exchange(self.root, self.real)            # self.root now holds the previous folder
@@ -285,6 +285,34 @@ def _remove_orphans(parent: Path, folder: Path) -> None:
                 shutil.rmtree(d, ignore_errors=True)
         except OSError:                                 # alive, or not ours to ask
             pass
+
+
+class Lock:
+    """An exclusive hold on an existing folder (``flock`` on the folder itself, released when the
+    process ends, even by kill -9): a second command on it gets one line, not a race."""
+
+    def __init__(self, folder, what: str):
+        self.folder, self.what, self._fd = Path(folder), what, None
+
+    def __enter__(self):
+        import fcntl
+        if not self.folder.is_dir():
+            return self
+        self._fd = os.open(self.folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self._fd)
+            self._fd = None
+            raise OutputError(f"{self.folder} is in use by another {self.what} (still running?); wait for it "
+                              "to finish") from None
+        return self
+
+    def __exit__(self, *exc):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        return False
 
 
 class Claim:

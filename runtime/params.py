@@ -14,6 +14,8 @@ Links not named keep their URDF values (factor 1).
 """
 from __future__ import annotations
 
+import math
+
 from .robot import Robot
 from .values import ScenarioError, keys, number, table, unknown, vector
 
@@ -69,7 +71,11 @@ def _urdf(robot: Robot, data: dict, section: str) -> dict[str, float]:
         if name == "g":
             out[name] = number(data.get("g", defaults["g"]), f"{section}.g", 0.0)
         else:
-            out[name] = float(defaults[name]) * float(scale.get(name.rsplit(".", 1)[0], 1.0))
+            link = name.rsplit(".", 1)[0]
+            out[name] = float(defaults[name]) * float(scale.get(link, 1.0))
+            if not math.isfinite(out[name]):
+                raise ScenarioError(f"{section}.scale.{link} = {scale[link]!r} makes {name} = {defaults[name]!r} x "
+                                    f"{scale[link]!r} overflow (not finite); choose a smaller factor")
     if section == "plant":
         for key in FRICTION:
             if key not in data:

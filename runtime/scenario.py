@@ -32,6 +32,7 @@ SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin",
                 "reference": ("offset", "freq", "sin", "cos")}
 CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
+SCENARIO_FILE = "scenario.toml"    # a robot folder's
 MIN_STEPS = 3              # samples per run: metrics over the last half need two there
 
 
@@ -175,7 +176,9 @@ def read(path) -> dict:
         return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {path} does not exist") from None
-    except (IsADirectoryError, NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
+    except IsADirectoryError:
+        raise ScenarioError(f"scenario file {path} is a folder, not a file") from None
+    except (NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
         raise ScenarioError(f"scenario file {path} cannot be read ({type(e).__name__})") from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
@@ -217,6 +220,9 @@ def base(robot: Robot) -> dict:
     """The robot's own scenario file as a fresh dict (each file parsed once per version of it:
     campaigns and tuning parse scenarios often)."""
     if robot.scenario_file is None:
+        where = robot.root / SCENARIO_FILE
+        if where.exists() and not where.is_file():
+            raise ScenarioError(f"robot {robot.name}: {where} is not a file (remake the folder with ftsmc new)")
         raise ScenarioError(f"robot {robot.name} has no scenario (make its folder with ftsmc new)")
     path = Path(str(robot.scenario_file))
     try:

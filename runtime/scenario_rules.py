@@ -7,7 +7,9 @@ NumPy and the generated functions only (no SymPy). Deterministic: the same model
 """
 from __future__ import annotations
 
+import json
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -140,6 +142,10 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     freq = np.array([FREQS[i % len(FREQS)] * (1 + 0.01 * (i // len(FREQS))) for i in range(n)])
     rows = kinematics.rows_for(robot)
     rank = kinematics.generic_rank(robot, rows)
+    if rank == 0:
+        raise ScenarioError(f"robot {robot.name}: the tip link {robot.entry.get('tip')}'s point does not move with the "
+                            "joints (its Jacobian is zero at every configuration tried), so no reference can be "
+                            "checked for singularities; choose a tip link away from the joint axes with --tip")
     rng = np.random.default_rng(seed)
     mid, half = (lo_m + hi_m) / 2, (hi_m - lo_m) / 2
     candidates = [mid + k / CANDIDATES * rng.uniform(-1, 1, n) * half for k in range(CANDIDATES + 1)]
@@ -169,7 +175,9 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     out = Choices(robot, q_c, amp, freq, why=why, notes=notes, conditioning=(c0, worst))
     out.tau_max = _efforts(robot, tau_max)
     p_nom = np.array([robot.defaults[e] for e in robot.entries("dynamics_mass", "p_arm")])
-    out.inertia = effective_inertia(np.asarray(robot.casadi("dynamics_mass")(q_c, p_nom).full(), float))
+    N0 = np.asarray(robot.casadi("dynamics_mass")(q_c, p_nom).full(), float)
+    _check_mass_matrix(robot, N0)
+    out.inertia = effective_inertia(N0)
     out.accel = ACCEL * out.inertia
     out.scale = {b: PLANT_SCALES[k % len(PLANT_SCALES)] for k, b in enumerate(robot.bodies())}
     dq_ref0 = amp * freq
@@ -182,6 +190,20 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
                     f"(prismatic: the same share of the range / pi), signs varied; qd'(0) = w A = "
                     f"{_fmt_list(dq_ref0)}")
     return out
+
+
+def _check_mass_matrix(robot: Robot, N0: np.ndarray) -> None:
+    """N0 at the centre must be positive definite; else name the first joint from which on the
+    links carry no inertia about the axes (a massless tip, a point mass on its axis)."""
+    for k in range(robot.n - 1, -1, -1):
+        sub = N0[k:, k:]
+        ev = np.linalg.eigvalsh((sub + sub.T) / 2)
+        if not ev[0] > 1e-12 * max(1.0, float(np.abs(np.diag(N0)).max())):
+            body = robot.bodies()[k]
+            raise ScenarioError(f"robot {robot.name}: the mass matrix is singular at the reference centre: joint "
+                                f"{robot.joints[k]} moves no inertia (link {body} and the links after it are massless "
+                                f"or their mass lies on the axis); give link {body} an <inertial>, or end the chain "
+                                "before it with --tip")
 
 
 def effective_inertia(N0: np.ndarray) -> np.ndarray:
@@ -206,7 +228,20 @@ def _fmt(v) -> str:
     if math.isinf(v):
         return "inf" if v > 0 else "-inf"
     text = f"{v:.6g}"
+    if abs(float(text) - v) > EXACT:
+        text = repr(v)                       # 6 digits would move it: written in full
     return text if any(c in text for c in ".en") else text + ".0"
+
+
+EXACT = 1e-5                  # a value is written with 6 significant digits unless that moves it by more than this
+
+
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _key(k: str) -> str:
+    """A TOML key: bare where TOML allows, else quoted (link names may hold dots, spaces, '#', quotes)."""
+    return k if _BARE.fullmatch(k) else json.dumps(k, ensure_ascii=False)
 
 
 def _fmt_list(v) -> str:
@@ -230,7 +265,7 @@ class _Doc:
     def override(self, over: dict) -> None:
         """Hand-set values replace the rules' in place, each line saying so."""
         for path in _paths(over):
-            *tbl, key = path.split(".")
+            *tbl, key = path
             name = ".".join(tbl) or None
             value = _get(over, path)
             for tname, _, items in self.tables:
@@ -251,7 +286,7 @@ class _Doc:
             out += [f"# {c}" for c in comments]
             if name is not None:
                 out.append(f"[{name}]")
-            out += [f"{k} = {_fmt(v)}" + (f"    # {c}" if c else "") for k, v, c in items]
+            out += [f"{_key(k)} = {_fmt(v)}" + (f"    # {c}" if c else "") for k, v, c in items]
             out.append("")
         out.append(f"# {cases_comment}")
         for q0, dq0, comment in cases:
@@ -323,14 +358,14 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
     return text
 
 
-def _paths(d: dict, prefix: str = "") -> list[str]:
+def _paths(d: dict, prefix: tuple = ()) -> list[tuple]:
     out = []
     for k, v in d.items():
-        out += _paths(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+        out += _paths(v, prefix + (k,)) if isinstance(v, dict) else [prefix + (k,)]
     return out
 
 
-def _get(d, path):
-    for part in path.split("."):
+def _get(d, path: tuple):
+    for part in path:
         d = d[part]
     return d

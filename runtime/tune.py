@@ -158,6 +158,25 @@ def _study(optuna, path: Path, cid: str, seed: int):
                                directions=["minimize", "minimize"])
 
 
+def _open_study(optuna, path: Path, cid: str, seed: int, space: dict):
+    """The study of ``path``, trials killed mid-run failed (asked again); a journal Optuna cannot
+    read (garbage, truncated, another study's) is one line naming it."""
+    try:
+        study = _study(optuna, path, cid, seed)
+        trials = study.get_trials(deepcopy=False)
+        for t in trials:
+            if t.state == optuna.trial.TrialState.RUNNING:
+                study.tell(t.number, state=optuna.trial.TrialState.FAIL)    # killed mid-trial: asked again
+            elif t.state == optuna.trial.TrialState.COMPLETE:
+                assert set(t.params) == set(space) and isinstance(t.user_attrs.get("result"), dict)
+    except Exception as e:                              # optuna raises many kinds on a bad journal
+        if isinstance(e, (KeyboardInterrupt, MemoryError)):
+            raise
+        raise TuneError(f"{path}: not a readable tuning journal of {cid} ({type(e).__name__}); remove it to "
+                        "tune this controller afresh") from None
+    return study
+
+
 def _suggest(trial, space: dict) -> dict:
     return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
 
@@ -191,9 +210,7 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
         raise TuneError(f"--trials must be an integer >= 1 (got {trials!r})")
     space = SPACE[cid]
     folder.mkdir(parents=True, exist_ok=True)
-    study = _study(optuna, folder / f"{cid}.journal", cid, seed)
-    for t in study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.RUNNING]):
-        study.tell(t.number, state=optuna.trial.TrialState.FAIL)          # killed mid-trial: asked again
+    study = _open_study(optuna, folder / f"{cid}.journal", cid, seed, space)
     done = lambda: len(study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]))   # noqa: E731
     if not study.trials:
         for p in starts(scen, cid, space):

@@ -22,6 +22,8 @@ def unknown(key: str, where: str, known) -> ScenarioError:
 
 def number(value, where: str, low: float | None = None, strict: bool = True) -> float:
     """``value`` as a finite float, > ``low`` (>= when not ``strict``)."""
+    if value is None:
+        raise ScenarioError(f"{where} is not set (a number is needed)")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{where} must be a number (got {value!r})")
     if not math.isfinite(value):

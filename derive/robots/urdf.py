@@ -8,6 +8,7 @@ defaults.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,8 +18,8 @@ import sympy as sp
 from .. import spatial
 from ..program import Program
 from .model import Body, Chain, Joint, ModelError, RobotModel, friction
-from .urdf_check import c_identifier, check_chain_joint, check_model_name, check_tree, model_name as _model_name, parse_xml, \
-    unique_identifiers
+from .urdf_check import UNLIMITED, c_identifier, check_chain_joint, check_lock, check_model_name, check_tree, \
+    model_name as _model_name, parse_xml, position_range, unique_identifiers
 
 SNAP = 1e-12            # SPEC §8: rpy round-off
 MAX_JOINTS = 16         # chain length limit (derivation cost grows as n^3 for B)
@@ -33,8 +34,10 @@ def _load(path: Path):
         import yourdfpy
     except ModuleNotFoundError:
         raise ModelError("reading URDF needs yourdfpy: pip install yourdfpy") from None
-    if not path.is_file():
+    if not path.exists():
         raise ModelError(f"--urdf {path}: no such file")
+    if not path.is_file():
+        raise ModelError(f"--urdf {path}: not a regular file (a folder, a device or a pipe)")
     xml = parse_xml(path)
     if xml.tag != "robot":
         raise ModelError(f"{path}: the root element is <{xml.tag}>, not <robot>")
@@ -154,7 +157,10 @@ def _chain_joints(links, parent_of, children, tip, locked):
     if tip is not None:
         if tip not in links:
             raise ModelError(f"--tip {tip}: no link of that name")
-        return [j for j in _path(tip, parent_of) if movable(j)], tip
+        joints = [j for j in _path(tip, parent_of) if movable(j)]
+        if not joints:
+            raise ModelError(f"--tip {tip}: no movable joint between the root and it (a chain needs one)")
+        return joints, tip
     leaves = sorted(n for n in links if not children[n])
     chains = {}
     for leaf in leaves:
@@ -184,10 +190,14 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
             raise ModelError(f"--lock {jn}: no movable joint of that name")
         if not np.isfinite(v):
             raise ModelError(f"--lock {jn}={v}: the value must be finite")
-    chain_joints, tip_link = _chain_joints(links, parent_of, children, tip, lock)
     xml_joints = {el.get("name"): el for el in xml.findall("joint")}
+    for jn, v in lock.items():
+        check_lock(xml_joints[jn], v)
+    chain_joints, tip_link = _chain_joints(links, parent_of, children, tip, lock)
     for j in chain_joints:
         check_chain_joint(xml_joints[j.name])
+        if j.type == "revolute" and position_range(xml_joints[j.name]) is None and j.limit is not None:
+            notes.append(f"joint {j.name}: limits beyond +-{UNLIMITED:g} rad (the 'unlimited' convention): taken as continuous")
     if len(chain_joints) > MAX_JOINTS:
         raise ModelError(f"the chain has {len(chain_joints)} movable joints; at most {MAX_JOINTS} are supported")
     for j in chain_joints:
@@ -196,6 +206,7 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
     model_name = check_model_name(name) if name is not None else _model_name(robot.name or path.stem)
 
     on_chain = {j.name: k + 1 for k, j in enumerate(chain_joints)}
+    held = _held(joints_by_name, on_chain, lock)
     owner, pose = {root: 0}, {root: np.eye(4)}          # link -> body index (0: fixed base), pose in its frame
     order = [root]
     for link in order:
@@ -205,7 +216,7 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
                 owner[jt.child], pose[jt.child] = on_chain[jt.name], np.eye(4)
             else:
                 owner[jt.child] = owner[link]
-                pose[jt.child] = T @ _motion(jt, float(lock.get(jt.name, 0.0)))
+                pose[jt.child] = T @ _motion(jt, held(jt.name))
             order.append(jt.child)
 
     n = len(chain_joints)
@@ -228,6 +239,12 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
         first[k] += m * cb
         rot[k] += T[:3, :3] @ Ic @ T[:3, :3].T + m * (cb @ cb * np.eye(3) - np.outer(cb, cb))
 
+    for k in range(1, n + 1):               # bodies k..n without inertia: joint k moves nothing
+        if not any(mass[i] or np.any(rot[i]) for i in range(k, n + 1)):
+            link = chain_joints[k - 1].child
+            raise ModelError(f"link {link} (moved by joint {chain_joints[k - 1].name}) and every link after it have no mass "
+                             f"and no inertia: the mass matrix is singular; give {link} an <inertial>, or end the "
+                             f"chain before it with --tip")
     zero = sp.S.Zero
     joints, bodies, params, defaults = [], [], [], {}
     for k, jt in enumerate(chain_joints, 1):
@@ -274,7 +291,8 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
             "chain": [{"joint": j.name, "type": j.type, "body": b.name,
                        "R": [[float(x) for x in row] for row in j.R], "p": [float(x) for x in j.p],
                        "axis": [float(x) for x in j.axis]} for j, b in zip(joints, bodies)],
-            "limits": {key: [_limit(j, key) for j in chain_joints] for key in ("effort", "velocity", "lower", "upper")},
+            "limits": {key: [_limit(j, key, xml_joints[j.name]) for j in chain_joints]
+                       for key in ("effort", "velocity", "lower", "upper")},
             **({"notes": notes} if notes else {})}
     return replace(model, defaults=defaults, info=info, files={info["urdf"]: path.read_bytes()})
 
@@ -284,12 +302,36 @@ def _pose_json(T: np.ndarray) -> dict:
     return {"R": [[float(x) for x in row] for row in _snap(T[:3, :3])], "p": [float(x) for x in T[:3, 3]]}
 
 
-def _limit(jt, key: str):
+def _limit(jt, key: str, xml):
+    """A chain joint's limit ``key`` (lower, upper: see urdf_check.position_range; None: none)."""
+    if key in ("lower", "upper"):
+        rng = position_range(xml)
+        return None if rng is None else rng[key == "upper"]
     lim = jt.limit
     v = getattr(lim, key, None) if lim is not None else None
-    if jt.type == "continuous" and key in ("lower", "upper"):
-        return None
     return None if v is None else float(v)
+
+
+def _held(joints: dict, on_chain: dict, lock: dict):
+    """name -> the value a joint off the chain is held at: its --lock value, else 0; a mimic joint
+    follows its leader (multiplier x leader + offset), and a lock that contradicts that is refused."""
+    def value(name, seen=()):
+        jt = joints[name]
+        if jt.mimic is None or jt.type not in _MOVABLE:
+            return float(lock.get(name, 0.0))
+        leader = jt.mimic.joint
+        if leader not in joints or leader in seen:
+            raise ModelError(f"joint {name}: <mimic joint=\"{leader}\"> is not a joint of a mimic chain without loops")
+        if leader in on_chain:
+            raise ModelError(f"joint {name} mimics joint {leader} of the chain (it would move with it): lock "
+                             f"{leader} with --lock, or end the chain before it with --tip")
+        v = float(jt.mimic.multiplier if jt.mimic.multiplier is not None else 1.0) * value(leader, seen + (name,)) \
+            + float(jt.mimic.offset or 0.0)
+        if name in lock and not math.isclose(lock[name], v, rel_tol=1e-12, abs_tol=1e-12):
+            raise ModelError(f"--lock {name}={lock[name]!r}: joint {name} mimics {leader}, so it is held at {v!r}; "
+                             f"lock {leader} instead")
+        return v
+    return value
 
 
 def spatial_model(name, joints, q, dq, params, fp, F, chain: Chain) -> RobotModel:

@@ -18,6 +18,8 @@ from .model import ModelError
 
 MAX_VALUE = 1e6         # |mass|, |inertia|, |origin| (kg, kg m^2, m): beyond this the model is not physical
 MIN_AXIS = 1e-6         # shortest joint axis accepted (it is normalised)
+UNLIMITED = 1e3         # rad: revolute limits beyond this are the "unlimited" convention (e.g. +-1e16): continuous
+TURN = 2 * math.pi      # rad: a continuous joint is locked within +-TURN
 
 
 def parse_xml(path: Path):
@@ -128,19 +130,54 @@ def check_tree(root) -> list[str]:
     return notes
 
 
+def position_range(joint) -> tuple[float, float] | None:
+    """(lower, upper) of a revolute or prismatic joint with a <limit> (URDF's default for a missing
+    one: 0); None for a continuous joint, a joint without <limit>, or a revolute one whose limits
+    are beyond +-UNLIMITED rad (taken as continuous). Prismatic limits beyond MAX_VALUE m are refused."""
+    where = f"joint {joint.get('name')}"
+    lim = joint.find("limit")
+    if joint.get("type") not in ("revolute", "prismatic") or lim is None:
+        return None
+    lo, hi = (numbers(lim, a, where, 1, "0")[0] for a in ("lower", "upper"))
+    if lo > hi:
+        raise ModelError(f"{where}: <limit lower=\"{lim.get('lower', '0')}\" upper=\"{lim.get('upper', '0')}\">: "
+                         "lower must be <= upper (a missing one is 0)")
+    if joint.get("type") == "revolute" and max(-lo, hi) > UNLIMITED:
+        return None
+    if max(-lo, hi) > MAX_VALUE:
+        raise ModelError(f"{where}: <limit lower=\"{lim.get('lower', '0')}\" upper=\"{lim.get('upper', '0')}\">: a "
+                         f"prismatic joint's limits must be at most {MAX_VALUE:g} m in magnitude")
+    return lo, hi
+
+
+def check_lock(joint, value: float) -> None:
+    """A locked joint's value: within its position range (a continuous one: within +-TURN rad)."""
+    where = f"--lock {joint.get('name')}={value!r}"
+    rng = position_range(joint)
+    if rng is None and joint.get("type") == "prismatic":
+        rng = (-MAX_VALUE, MAX_VALUE)
+    if rng is None:
+        if not abs(value) <= TURN:
+            raise ModelError(f"{where}: a joint without position limits is locked within +-2 pi rad")
+    elif not rng[0] <= value <= rng[1]:
+        raise ModelError(f"{where}: outside the joint's limits [{rng[0]:.17g}, {rng[1]:.17g}]")
+
+
 def check_chain_joint(joint) -> None:
-    """Limits and friction of a joint on the chain: effort and velocity > 0, lower <= upper,
-    damping and friction >= 0 (each, where given)."""
+    """Limits and friction of a joint on the chain: effort and velocity > 0, lower < upper (URDF's
+    default 0 for a missing one), damping and friction >= 0 (each, where given)."""
     where = f"joint {joint.get('name')}"
     lim = joint.find("limit")
     if lim is not None:
-        val = {a: numbers(lim, a, where, 1)[0] for a in ("effort", "velocity", "lower", "upper") if lim.get(a) is not None}
+        val = {a: numbers(lim, a, where, 1)[0] for a in ("effort", "velocity") if lim.get(a) is not None}
         for a in ("effort", "velocity"):
             if a in val and not val[a] > 0:
                 raise ModelError(f"{where}: <limit {a}=\"{lim.get(a)}\"> must be > 0")
-        if "lower" in val and "upper" in val and val["lower"] > val["upper"]:
-            raise ModelError(f"{where}: <limit lower=\"{lim.get('lower')}\" upper=\"{lim.get('upper')}\">: "
-                             "lower must be <= upper")
+        rng = position_range(joint)
+        if rng is not None and rng[0] == rng[1]:
+            raise ModelError(f"{where}: <limit lower=\"{lim.get('lower', '0')}\" upper=\"{lim.get('upper', '0')}\"> "
+                             "is a zero range (a missing one is 0): the joint cannot move; give both limits, or "
+                             "lock it with --lock")
     dyn = joint.find("dynamics")
     for a in ("damping", "friction"):
         if dyn is not None and dyn.get(a) is not None and numbers(dyn, a, where, 1)[0] < 0:

@@ -32,6 +32,7 @@ def run(args) -> int:
     from . import execute, figures, summary as summary_mod
     if args.workers is not None and args.workers < 0:
         raise spec.CampaignError(f"--workers must be >= 0 (got {args.workers})")
+    execute.check_workers(args.workers)
     ids = None if args.controllers is None else [c.strip() for c in args.controllers.split(",")]
     camp = spec.load(args.campaign, args.samples, args.set, ids, robot=args.robot)
     if args.workers != 0 or args.scheduler:

@@ -34,6 +34,17 @@ def require(module: str):
         raise CampaignError(f"campaigns need {what}: {INSTALL}{hint}") from None
 
 
+WORKER_MB = 130              # resident memory of one local worker process (Python, NumPy, Dask, a compiled loop)
+
+
+def check_workers(workers) -> None:
+    """``--workers`` of a local cluster: at most one per core (each a process of about WORKER_MB)."""
+    cores = os.cpu_count() or 1
+    if workers is not None and not isinstance(workers, bool) and isinstance(workers, int) and workers > cores:
+        raise CampaignError(f"--workers must be at most the {cores} cores of this machine (got {workers}: about "
+                            f"{workers * WORKER_MB / 1000:.3g} GB of worker processes at {WORKER_MB} MB each)")
+
+
 def run_one(camp: Campaign, controller: str, i: int) -> dict:
     """One row: run index, sample (draw) index, controller, inputs, resolved initial state, metrics per
     joint, divergence."""

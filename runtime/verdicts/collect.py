@@ -47,7 +47,33 @@ def campaign_folders(root: Path) -> list[Path]:
 
 def compare_claims(folder: Path) -> list[dict]:
     """The claims of one ``ftsmc compare`` output folder, from its metrics.json and evidence.json."""
-    return section4.claims(_json(folder / "metrics.json"), _json(folder / "evidence.json"))
+    table, ev = _json(folder / "metrics.json"), _json(folder / "evidence.json")
+    checked_compare(folder, table, ev)
+    return section4.claims(table, ev)
+
+
+EVIDENCE_KEYS = {"robot": str, "horizon": (int, float), "h": (int, float), "settle_tol": (int, float),
+                 "case": int, "thresholds": list, "runs": dict}
+
+
+def checked_compare(folder: Path, table, ev) -> None:
+    """metrics.json ({controller: {case: metrics}}, the proposed law among them) and evidence.json
+    (runtime.verdicts.section4.evidence: its fields, a run of every controller and case) as
+    ``ftsmc compare`` writes them."""
+    m, e = folder / "metrics.json", folder / "evidence.json"
+    if not isinstance(table, dict) or "proposed" not in table or \
+            not all(isinstance(pc, dict) and pc and all(isinstance(x, dict) for x in pc.values()) for pc in table.values()):
+        raise VerdictsError(f"{m}: not ftsmc compare's metrics ({{controller: {{case: metrics}}}} with proposed)")
+    if not isinstance(ev, dict):
+        raise VerdictsError(f"{e}: not ftsmc compare's evidence (an object)")
+    for key, kind in EVIDENCE_KEYS.items():
+        if not isinstance(ev.get(key), kind) or isinstance(ev.get(key), bool):
+            raise VerdictsError(f"{e}: {key} missing or not a {getattr(kind, '__name__', 'number')}")
+    for c, pc in table.items():
+        if not isinstance(ev["runs"].get(c), dict) or set(map(str, ev["runs"][c])) != set(map(str, pc)):
+            raise VerdictsError(f"{e}: runs.{c} does not hold the cases of metrics.json's {c}")
+    if str(ev["case"]) not in map(str, table["proposed"]):
+        raise VerdictsError(f"{e}: case {ev['case']} is not a case of metrics.json")
 
 
 def campaign_claims(folder: Path) -> list[dict]:
@@ -61,7 +87,38 @@ def campaign_claims(folder: Path) -> list[dict]:
     if not (folder / "runs.parquet").is_file():
         raise VerdictsError(f"{folder}/runs.parquet: missing (run ftsmc campaign {folder.name} first)")
     camp = spec.load(folder.name)
-    return summary.summarize(camp, pd.read_parquet(folder / "runs.parquet"))["claims"]
+    path = folder / "runs.parquet"
+    try:
+        rows = pd.read_parquet(path)
+    except Exception as e:                               # pyarrow raises many kinds on a damaged file
+        raise VerdictsError(f"{path}: not a readable Parquet table ({type(e).__name__})") from None
+    return summary.summarize(camp, checked_rows(camp, rows, path))["claims"]
+
+
+def checked_rows(camp, rows, path: Path):
+    """A campaign's rows as its claims need them: not empty, one row per (run, controller), every
+    controller the campaign's and each of them present (duplicated rows would narrow the intervals,
+    a dropped controller would vanish from the verdicts)."""
+    for col in ("run", "controller"):
+        if col not in rows.columns:
+            raise VerdictsError(f"{path}: no column {col!r} (not a campaign's runs; run ftsmc campaign {camp.name})")
+    if len(rows) == 0:
+        raise VerdictsError(f"{path}: no rows (run ftsmc campaign {camp.name})")
+    known = set(camp.controllers)
+    strange = sorted(set(map(str, rows.controller)) - known)
+    if strange:
+        raise VerdictsError(f"{path}: controller {strange[0]!r} is not one of campaign {camp.name}'s "
+                            f"({', '.join(camp.controllers)})")
+    absent = [c for c in camp.controllers if c not in set(rows.controller)]
+    if absent:
+        raise VerdictsError(f"{path}: no rows of controller {absent[0]} (campaign {camp.name} runs "
+                            f"{', '.join(camp.controllers)})")
+    dup = rows.duplicated(["run", "controller"], keep=False)
+    if dup.any():
+        r = rows[dup].iloc[0]
+        raise VerdictsError(f"{path}: run {r['run']} of {r['controller']} appears {int(dup[(rows.run == r['run']) & (rows.controller == r['controller'])].sum())} "
+                            "times (each (run, controller) must be one row)")
+    return rows
 
 
 def collect(root: Path) -> list[dict]:
