@@ -18,6 +18,7 @@ from importlib import resources
 from pathlib import Path
 
 from .build import CFunction, Folder, package, shipped_folders
+from .manifest_check import ManifestError
 
 DEFAULT = "arm2pm"              # the paper's 2-link point-mass arm
 SCENARIO = "scenario.toml"      # a robot folder's scenario (SPEC §11)
@@ -131,6 +132,8 @@ def from_folder(path, option: str = "--robot") -> Robot:
     path = Path(path)
     try:
         folder = Folder.read(path)
+    except ManifestError:
+        raise
     except Exception as e:                                           # BuildError: one line already
         raise RobotError(f"{option} {path}: not a robot folder ({e})") from None
     models = sorted(folder.manifest["models"])

@@ -161,6 +161,17 @@ def _study(optuna, path: Path, cid: str, seed: int):
 def _open_study(optuna, path: Path, cid: str, seed: int, space: dict):
     """The study of ``path``, trials killed mid-run failed (asked again); a journal Optuna cannot
     read (garbage, truncated, another study's) is one line naming it."""
+    bad = lambda why: TuneError(f"{path}: not a readable tuning journal of {cid} ({why}); remove it to "  # noqa: E731
+                                "tune this controller afresh")
+    if path.is_file():
+        try:
+            lines = path.read_bytes().split(b"\n")
+            for line in lines[:-1]:
+                json.loads(line)
+        except ValueError as e:                          # JSON and UnicodeDecodeError
+            raise bad(type(e).__name__) from None
+        if lines[-1]:
+            raise bad("its last line is cut short: a tune killed while writing it")
     try:
         study = _study(optuna, path, cid, seed)
         trials = study.get_trials(deepcopy=False)
@@ -172,8 +183,7 @@ def _open_study(optuna, path: Path, cid: str, seed: int, space: dict):
     except Exception as e:                              # optuna raises many kinds on a bad journal
         if isinstance(e, (KeyboardInterrupt, MemoryError)):
             raise
-        raise TuneError(f"{path}: not a readable tuning journal of {cid} ({type(e).__name__}); remove it to "
-                        "tune this controller afresh") from None
+        raise bad(type(e).__name__) from None
     return study
 
 

@@ -160,7 +160,7 @@ def check_lock(joint, value: float) -> None:
         if not abs(value) <= TURN:
             raise ModelError(f"{where}: a joint without position limits is locked within +-2 pi rad")
     elif not rng[0] <= value <= rng[1]:
-        raise ModelError(f"{where}: outside the joint's limits [{rng[0]:.17g}, {rng[1]:.17g}]")
+        raise ModelError(f"{where}: outside the joint's limits [{rng[0]!r}, {rng[1]!r}]")
 
 
 def check_chain_joint(joint) -> None:
