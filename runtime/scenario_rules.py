@@ -216,6 +216,7 @@ def effective_inertia(N0: np.ndarray) -> np.ndarray:
 
 
 def _fmt(v) -> str:
+    exact = isinstance(v, Exact)
     if isinstance(v, str):
         return f'"{v}"'
     if isinstance(v, bool):
@@ -227,13 +228,12 @@ def _fmt(v) -> str:
     v = float(v)
     if math.isinf(v):
         return "inf" if v > 0 else "-inf"
-    text = f"{v:.6g}"
-    if abs(float(text) - v) > EXACT:
-        text = repr(v)                       # 6 digits would move it: written in full
+    text = repr(v) if exact else f"{v:.6g}"
     return text if any(c in text for c in ".en") else text + ".0"
 
 
-EXACT = 1e-5                  # a value is written with 6 significant digits unless that moves it by more than this
+class Exact(float):
+    """A value written in full (repr): positions, where the cases' errors are differences of them."""
 
 
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
@@ -245,7 +245,12 @@ def _key(k: str) -> str:
 
 
 def _fmt_list(v) -> str:
-    return _fmt([float(x) for x in v])
+    return _fmt([x if isinstance(x, Exact) else float(x) for x in v])
+
+
+def _plain(v):
+    """``v`` with Exact values as plain floats (six digits, for comments)."""
+    return [_plain(x) for x in v] if isinstance(v, (list, tuple)) else float(v) if isinstance(v, Exact) else v
 
 
 class _Doc:
@@ -272,7 +277,7 @@ class _Doc:
                 if tname == name:
                     for item in items:
                         if item[0] == key:
-                            item[1], item[2] = value, f"hand-set (the rule gave {_fmt(item[1])})"
+                            item[1], item[2] = value, f"hand-set (the rule gave {_fmt(_plain(item[1]))})"
                             break
                     else:
                         items.append([key, value, "hand-set"])
@@ -333,7 +338,7 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
     d.set("sin", [[float(x), 0.0] for x in a]).set("cos", [[0.0, float(x) / 2] for x in a])
     d.table("reference", f"qd_i = q_c,i + A_i sin(w_i t). {ch.why['reference']}.", f"{ch.why['amplitude']}.",
             *[f"note: {x}" for x in ch.notes])
-    d.set("offset", list(ch.q_c)).set("freq", [[float(w)] for w in ch.freq])
+    d.set("offset", [Exact(x) for x in ch.q_c]).set("freq", [[float(w)] for w in ch.freq])
     d.set("sin", [[float(x)] for x in ch.amp]).set("cos", [[0.0]] * n)
     d.table("gains", "Gains: " + ("chosen by ftsmc tune (SPEC §11; the record is in tuning/)." if tuned else
                                   "the paper's (SPEC §5) until ftsmc tune chooses them (SPEC §11)."),
@@ -346,7 +351,7 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
         for k, v in tbl.items():
             d.set(k, v, "hand-set" if k in marks.get(f"controllers.{cid}", ()) else "")
     over = dict(overrides or {})
-    cases = [(q0, dq0, "") for q0, dq0 in ch.cases]
+    cases = [([Exact(x) for x in q0], dq0, "") for q0, dq0 in ch.cases]
     cases_comment = f"Five initial states: {ch.why['cases']}."
     if "cases" in over:
         cases = [(c["q0"], c["dq0"], "hand-set") for c in over.pop("cases")]

@@ -98,11 +98,17 @@ def test_unlimited_revolute_limits_are_continuous(tmp_path, limit):
     assert any("taken as continuous" in n for n in m.info["notes"])
 
 
-def test_values_are_written_without_losing_what_six_digits_drop():
-    for v in (1.9e13 + 0.2, 123456.789, -2.0e5 - 0.05, 0.123456789, 150.0):
-        text = scenario_rules._fmt(v)
-        assert abs(float(text) - v) <= scenario_rules.EXACT, (v, text)
-    assert scenario_rules._fmt(0.123456789) == "0.123457"             # the shipped files' form where it is exact enough
+def test_positions_are_written_in_full(own_arm):
+    """The reference centre and the cases' q(0) are written with repr (six digits of a large centre
+    lost the cases' errors); the file's values are the rules' bit for bit."""
+    import tomllib
+    from ftsmc.runtime import robot as robot_mod
+    assert float(scenario_rules._fmt(scenario_rules.Exact(1.9e13 + 0.2))) == 1.9e13 + 0.2
+    rb = robot_mod.load(own_arm[0])
+    ch = scenario_rules.make(rb, None)
+    raw = tomllib.loads((own_arm[0] / "scenario.toml").read_text())
+    assert raw["reference"]["offset"] == list(ch.q_c)
+    assert [c["q0"] for c in raw["cases"]] == [list(q0) for q0, _ in ch.cases]
 
 
 @pytest.mark.parametrize("old, new, needle", [
