@@ -188,13 +188,15 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
             tuned = {} if old is None or stale else tuned_records(folder, old)
             text = scenario_text(robot, marker, tuned) if tuned else text
             _check_gains(robot, text)
-        kept = {rel: (folder / rel).read_bytes() for rel in (old or {}).get("files", {})
-                if rel.startswith(f"{TUNING}/") and not stale and (folder / rel).is_file()}
-        dropped = sorted(rel for rel in (old or {}).get("files", {}) if rel.startswith(f"{TUNING}/") and stale)
+        ours = [rel for rel in (old or {}).get("files", {}) if rel.startswith(f"{TUNING}/") and (folder / rel).is_file()]
+        for rel in ours:
+            _check_ours(folder, old, rel)                           # kept or dropped: unedited
+        kept = {} if stale else {rel: (folder / rel).read_bytes() for rel in ours}
+        dropped = sorted(ours + list(_journals(folder, old))) if stale else []
         stage = files.Staged(folder, MARKER, option="DIR", body=lambda produced: json.loads(_marker_text(marker)))
         stage.owned |= derive_cli._owned(stage.real)              # the old model's files (its manifest's list)
         if stale:
-            stage.owned |= _journals(folder, old)                    # studies of the old model or scenario
+            stage.owned |= set(dropped)                              # the tuning of the old model or scenario
         else:
             marker["journals"] = sorted(_journals(folder, old or {"journals": []}))
         with stage:
