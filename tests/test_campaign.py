@@ -360,3 +360,79 @@ def test_figures_when_no_run_settles(tmp_path):
     paths = figures.draw(camp, rows, tmp_path / "out")
     assert [p.name for p in paths] == ["p_pareto.png", "p_scaling.png", "p_ecdf.png"]
     assert all(p.stat().st_size > 1000 for p in paths)
+
+
+SENSING = """
+name = "sens"
+controllers = ["proposed", "ntsmc"]
+samples = 1
+chunk = 4
+figures = ["ecdf", "pareto"]
+[set]
+horizon = 0.05
+"sensing.preset" = "drive"
+"actuator.resolution" = 0.0
+[grid]
+"sensing.delay" = [0, 1]
+"sensing.velocity" = ["exact", "difference"]
+"""
+
+
+def test_text_grid_values_rows_summary_and_figures(tmp_path):
+    """A text grid value (sensing.velocity) labels the summary and the figures as it is, and each
+    row is simulate + metrics of the scenario built by the same overrides on the command line."""
+    from ftsmc.runtime import scenario
+    from ftsmc.runtime.campaign import figures, summary
+    from ftsmc.runtime.simulate import controller_gains, simulate
+    f = tmp_path / "s.toml"
+    f.write_text(SENSING)
+    camp = spec.load(f)
+    rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
+    assert sorted(set(rows["sensing.velocity"])) == ["difference", "exact"]
+    for _, row in rows[rows.controller == "ntsmc"].iterrows():
+        sc = scenario.load(overrides=["horizon=0.05", "log_every=1", "sensing.preset=drive", "actuator.resolution=0.0",
+                                      f"sensing.delay={row['sensing.delay']}",
+                                      f"sensing.velocity={row['sensing.velocity']}"])
+        sc = sc.replace(cases=sc.cases[:1])
+        m = metrics.compute(simulate(sc, "ntsmc", 1), sc.settle_tol, controller_gains(sc, "ntsmc"), list(sc.tau_max))
+        for k in ("IAE", "peak_tau", "chattering_hp"):
+            assert [row[f"{k}.{j}"] for j in (1, 2)] == m[k], (k, row["sensing.velocity"])
+    a, b = (rows[(rows.controller == "ntsmc") & (rows["sensing.velocity"] == v)]["IAE.1"].tolist()
+            for v in ("exact", "difference"))
+    assert a != b                                             # the estimator changes the runs
+    text = summary.markdown(camp, summary.summarize(camp, rows))
+    assert "| proposed | sensing.velocity = exact |" in text and "| ntsmc | sensing.velocity = difference |" in text
+    paths = figures.draw(camp, rows, tmp_path / "out")
+    assert [p.name for p in paths] == ["sens_ecdf.png", "sens_pareto.png"]
+
+
+def test_one_controller_campaign_has_no_opponent(tmp_path):
+    """With the proposed law alone the paired comparison has no opponent: inconclusive, saying so
+    (it divided by the number of opponents)."""
+    from ftsmc.runtime.campaign import summary
+    f = tmp_path / "one.toml"
+    cs = ", ".join(f"{0.01 * (k + 1):g}" for k in range(20))       # 20 runs: the bootstrap's branch
+    f.write_text(f'name = "one"\ncontrollers = ["proposed"]\nfigures = ["ecdf"]\n[set]\nhorizon = 0.05\n[grid]\nc = [{cs}]\n')
+    camp = spec.load(f)
+    assert camp.n_runs == 20
+    rows = execute.run(camp, tmp_path / "out", workers=0, progress=False)
+    fast = next(c for c in summary.summarize(camp, rows)["claims"] if c["id"] == "fastest_settling")
+    assert fast["verdict"] == "inconclusive" and "no other law in the comparison" in fast["claim"]
+
+
+def test_set_order_does_not_change_the_campaign(tmp_path):
+    """sensing.preset = drive needs a torque resolution on the paper's arm (no tau_max): given in
+    [set] after the preset, before it, or by --set, the campaign is the same."""
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text(SENSING)
+    b.write_text(SENSING.replace('"sensing.preset" = "drive"\n"actuator.resolution" = 0.0',
+                                 '"actuator.resolution" = 0.0\n"sensing.preset" = "drive"'))
+    assert a.read_text() != b.read_text()
+    c = tmp_path / "c.toml"
+    c.write_text(SENSING.replace('"actuator.resolution" = 0.0\n', ""))
+    ca, cb = spec.load(a), spec.load(b)
+    cc = spec.load(c, overrides=["actuator.resolution=0.0"])
+    assert ca.base == cb.base == cc.base and ca.base["sensing"]["preset"] == "drive"
+    assert ca.scenario.drive.describe() == cc.scenario.drive.describe()
+    with pytest.raises(spec.CampaignError, match="set.sensing.preset: sensing.preset = drive sets the torque"):
+        spec.load(c)                                         # no resolution anywhere: still refused, naming the key

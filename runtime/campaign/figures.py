@@ -28,7 +28,7 @@ from ..verdicts import censored, fixed_time
 from ..verdicts.dominance import front
 from .execute import worst
 from .spec import Campaign
-from .summary import per_point, sweep_key, sweep_lines
+from .summary import per_point, sweep_key, sweep_lines, value_text
 
 _STYLES = ("-", "--", ":", "-.")
 
@@ -68,7 +68,7 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
         z = 2 + n_c - i                                   # the first controller (proposed) on top,
         hollow = {"mfc": "none"} if i else {}             # the others' markers hollow: coinciding points stay visible
         for n, (rest, pts) in enumerate(sweep_lines(camp, sw)):
-            label = c + "".join(f", {k.rsplit('.', 1)[-1]} = {v:g}" for k, v in rest.items())
+            label = c + "".join(f", {k.rsplit('.', 1)[-1]} = {value_text(v)}" for k, v in rest.items())
             ls = _STYLES[n % len(_STYLES)] if rest else style["ls"]
             st = np.array([np.nan if p["settling_worst"] is None else p["settling_worst"] for p in pts])
             if kind == "scaling":
@@ -90,7 +90,7 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
                 xs, ys = [p["chattering_hp"] for p in pts], [p["observer_rms"] for p in pts]
                 ax[0, 0].plot(xs, ys, ls=ls, marker=style["marker"], color=col, label=label, ms=6, zorder=z, **hollow)
                 for p, xv, yv in ((pts[0], xs[0], ys[0]), (pts[-1], xs[-1], ys[-1])):
-                    ax[0, 0].annotate(f"×{p[key]:g}", (xv, yv), xytext=(4, 3), textcoords="offset points",
+                    ax[0, 0].annotate(f"×{value_text(p[key])}", (xv, yv), xytext=(4, 3), textcoords="offset points",
                                       fontsize=7, color=col)
         if kind == "pareto":
             ax[0, 0].plot([p["peak_tau"] for p in sw], [np.nan if p["settling_worst"] is None else p["settling_worst"]

@@ -383,13 +383,14 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     dup = {k for k, _ in grid} & {k for k, _ in sample}
     if dup:
         raise CampaignError(f"dimension {sorted(dup)[0]} is both in [grid] and in [sample]")
-    for key, value in raw.get("set", {}).items():
-        _apply_checked(base, key, value, scales, f"set.{key}", robot)
+    changes = [(key, value, f"set.{key}") for key, value in raw.get("set", {}).items()]
     for item in overrides:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise CampaignError(f"--set {item!r} must look like key=value")
-        _apply_checked(base, key.strip(), scenario_mod.parse_value(value.strip()), scales, f"--set {key.strip()}", robot)
+        changes.append((key.strip(), scenario_mod.parse_value(value.strip()), f"--set {key.strip()}"))
+    for key, value, where in _preset_last(changes):
+        _apply_checked(base, key, value, scales, where, robot)
     figures = raw.get("figures", [])
     if not isinstance(figures, list) or not all(isinstance(f, str) for f in figures):
         raise CampaignError(f"figures must be a list of figure kinds ({', '.join(FIGURES)})")
@@ -411,6 +412,13 @@ def load(name_or_path: str | Path, samples: int | None = None, overrides: list[s
     camp = replace(camp, source=source)
     _check_inputs(camp)
     return camp
+
+
+def _preset_last(changes: list) -> list:
+    """[set] and --set changes in their order, but ``sensing.preset`` after every other key: the
+    preset fills what the scenario does not give when it is parsed, so it is checked once every
+    other entry is in (``actuator.resolution`` before or after it gives the same campaign)."""
+    return sorted(changes, key=lambda c: c[0] == "sensing.preset")          # stable: --set still wins
 
 
 def _apply_checked(scen: dict, key: str, value, scales, where: str, robot) -> None:

@@ -29,6 +29,12 @@ def _stats(v: np.ndarray) -> dict:
     return {"median": float(np.median(f)), "p90": float(np.quantile(f, 0.9)), "max": float(f.max())}
 
 
+def value_text(v) -> str:
+    """A grid value for a label: a number as ``:g``, anything else (a text value such as
+    ``sensing.velocity = "exact"``) as it is."""
+    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
 def sweep_key(camp: Campaign) -> str | None:
     return camp.grid[0][0] if camp.grid else None
 
@@ -172,7 +178,7 @@ def markdown(camp: Campaign, s: dict) -> str:
         others = len(camp.grid) > 1
         table = ["", caption, "",
                  "| controller | " + ("other dimensions | " if others else "")
-                 + " | ".join(f"{key} = {v:g}" if isinstance(v, (int, float)) else f"{key} = {v}" for v in camp.grid[0][1])
+                 + " | ".join(f"{key} = {value_text(v)}" for v in camp.grid[0][1])
                  + " |", "|---|" + ("---|" if others else "") + "---|" * len(camp.grid[0][1])]
         for c, p in s["controllers"].items():
             for rest, pts in sweep_lines(camp, p["sweep"]):
@@ -180,7 +186,7 @@ def markdown(camp: Campaign, s: dict) -> str:
                          f"{fmt(above(H) if q['settling_worst'] is None else q['settling_worst'])} s"
                          + (f" ({q['censored']}/{camp.samples} censored)" if q["censored"] else "")
                          + f" / {fmt(q['peak_tau'])} N m" for q in pts]
-                label = (", ".join(f"{k} = {v:g}" for k, v in rest.items())
+                label = (", ".join(f"{k} = {value_text(v)}" for k, v in rest.items())
                          or "no effect of " + ", ".join(k for k, _ in camp.grid[1:]))
                 table.append(f"| {c} | " + (f"{label} | " if others else "") + " | ".join(cells) + " |")
         lines += table

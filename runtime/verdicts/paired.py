@@ -165,7 +165,10 @@ def versus(T: dict, horizon: float, floor: float, key: str = "proposed") -> tupl
 
 
 def method_text(n: int, m: int) -> str:
-    """How :func:`versus` compared n samples with m opponents, for a claim's text."""
+    """How :func:`versus` compared n samples with m opponents, for a claim's text (no opponent:
+    nothing was compared, and :func:`every` says inconclusive)."""
+    if m < 1:
+        return f"{n} samples and no other law in the comparison: nothing to compare with"
     if n < BOOTSTRAP_MIN:
         few = (f"; with {n} cases the least Holm p is {m}/2^{n} = {m / 2 ** n:.2g} > {ALPHA:g}: they cannot decide "
                f"(a yes/no needs at least {MIN_SAMPLES} samples)" if m / 2 ** n > ALPHA else "")
