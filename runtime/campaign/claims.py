@@ -31,6 +31,8 @@ def campaign_claims(camp: Campaign, rows, per: dict) -> list[dict]:
         out.append(_pareto(camp, per))
     if "observers" in camp.figures and "proposed" in per and camp.grid:
         out += _observers(camp, per)
+    if "sensing" in camp.figures and "proposed" in per:
+        out.append(_chattering(camp, rows))
     return out
 
 
@@ -111,6 +113,26 @@ def _fastest(camp: Campaign, rows) -> dict:
     return _mk(camp, "fastest_settling", "proposed", combine(verdicts), {"samples": camp.n_runs, "thresholds": stat},
                f"settles faster than every other law ({paired.method_text(camp.n_runs, len(camp.controllers) - 1)})",
                "; ".join(words))
+
+
+def _chattering(camp: Campaign, rows) -> dict:
+    """The proposed law's high-pass chattering (chattering_hp, worst joint) against every other
+    law's, paired over the runs (the grid points of a sensing campaign), by the settling-time rule:
+    lower beyond the 1 % tie band against each opponent; a diverged run (NaN) is worse than any."""
+    C = {c: _times(camp, rows, c, "chattering_hp") for c in camp.controllers}
+    finite = np.concatenate([v[np.isfinite(v)] for v in C.values()])
+    top = float(finite.max()) if finite.size else 1.0
+    v, against = paired.versus(C, top, top * 1e-9)            # values floored at 1e-9 of the largest
+    stat = {"samples": camp.n_runs, "against": against, "median": {c: _median(C[c]) for c in camp.controllers}}
+    return _mk(camp, "chattering", "proposed", v, stat,
+               f"chatters less than every other law (chattering_hp, worst joint; {paired.method_text(camp.n_runs, len(camp.controllers) - 1)})",
+               "median chattering_hp (N m): " + ", ".join(f"{c} {fmt(m)}" for c, m in stat["median"].items())
+               + "; ratio proposed/other ('faster' = lower): " + ", ".join(f"{c} {paired.text(r)}" for c, r in against.items()))
+
+
+def _median(v: np.ndarray) -> float | None:
+    f = v[np.isfinite(v)]
+    return float(np.median(f)) if f.size else None
 
 
 def _late_exits(camp: Campaign, rows) -> dict:

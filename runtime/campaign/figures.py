@@ -10,6 +10,10 @@ Figure kinds (a campaign file's ``figures`` list):
   horizon keep the curve below 1; their number is in the legend);
 - ``pareto``: worst settling time against peak |tau| along a gain sweep, per controller, its Pareto
   front marked;
+- ``sensing``: worst settling time against the first grid dimension (an encoder's counts; 0, the
+  exact encoder, drawn right of the finest and labelled so), a panel per value of the second
+  (columns) and per combination of the others (rows), a line per controller; a point that did not
+  settle is drawn at the horizon with an open marker;
 - ``observers``: observer RMS error against the high-pass chattering measure along a gain sweep
   (one line per value of the further grid dimensions that act on the observer, e.g. beta_a of the
   AFTDO; a marker per grid point, the first and last labelled with their value).
@@ -118,6 +122,50 @@ def _sweeps(camp: Campaign, rows, kind: str, ax) -> None:
         _log_where_positive(a)
 
 
+def _sensing(camp: Campaign, rows):
+    import itertools
+    from ..plots import controller_color, controller_style
+    H = float(camp.base["horizon"])
+    key, xs = camp.grid[0]
+    cols = camp.grid[1] if len(camp.grid) > 1 else ("", (None,))
+    others = list(itertools.product(*(v for _, v in camp.grid[2:])))
+    fig, ax = _fig(len(cols[1]), len(others), w=3.6, h=2.6)
+    pos = {v: float(v) for v in xs if v}
+    exact = max(pos.values(), default=1.0) * 4                # where 0 (exact) is drawn
+    for i, c in enumerate(camp.controllers):
+        style, col = controller_style(c, i), controller_color(c, i)
+        sweep = per_point(camp, rows, c)
+        for r, rest in enumerate(others):
+            for k, cv in enumerate(cols[1]):
+                pts = [p for p in sweep if (cv is None or p[cols[0]] == cv)
+                       and all(p[kk] == vv for (kk, _), vv in zip(camp.grid[2:], rest))]
+                pts.sort(key=lambda p: pos.get(p[key], exact))
+                x = np.array([pos.get(p[key], exact) for p in pts])
+                t = np.array([np.nan if p["settling_worst"] is None else p["settling_worst"] for p in pts])
+                a = ax[r, k]
+                a.plot(x, t, ls=style["ls"], marker=style["marker"], color=col, ms=4, label=c if not (r or k) else None,
+                       mfc="none" if i else None, zorder=2 + len(camp.controllers) - i)
+                cens = np.isnan(t)
+                a.plot(x[cens], np.full(cens.sum(), H), ls="none", marker=style["marker"], mfc="none", color=col, ms=6)
+                a.set_xscale("log", base=2)
+                a.set_xticks(sorted(set(x.tolist())), [("exact" if v == exact else f"2^{int(round(np.log2(v)))}")
+                                                        for v in sorted(set(x.tolist()))], fontsize=6)
+                a.axhline(H, color="0.5", ls=":", lw=0.8)
+                a.set_ylim(0, H * 1.05)
+                a.set_title(", ".join([f"{cols[0]} = {value_text(cv)}"] * (cv is not None)
+                                      + [f"{kk} = {value_text(vv)}" for (kk, _), vv in zip(camp.grid[2:], rest)]),
+                            fontsize=7)
+                if k == 0:
+                    a.set_ylabel("worst settling time (s)", fontsize=7)
+                if r == len(others) - 1:
+                    a.set_xlabel(key, fontsize=7)
+    handles, labels = ax[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=7)
+    fig.suptitle(f"{camp.name}: settling to {camp.base.get('settle_tol', 1e-3):g} rad (dotted: the horizon "
+                 f"{H:g} s; open markers: not settled)", fontsize=9)
+    return fig, ax
+
+
 def _log_where_positive(ax) -> None:
     """Log axes where the plotted data has positive values; otherwise linear and a note (e.g. no
     run settled at any grid point: every settling time is NaN)."""
@@ -137,6 +185,8 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
         if kind == "ecdf":
             fig, ax = _fig(2)
             _ecdf(camp, rows, ax)
+        elif kind == "sensing" and sweep_key(camp):
+            fig, ax = _sensing(camp, rows)
         elif kind in ("scaling", "pareto", "observers") and sweep_key(camp):
             fig, ax = _fig(2 if kind == "scaling" else 1, w=7.0 if kind == "observers" else 6.0)
             _sweeps(camp, rows, kind, ax)
@@ -144,7 +194,7 @@ def draw(camp: Campaign, rows, out: Path) -> list[Path]:
             continue
         for a in ax.ravel():
             a.grid(alpha=0.3, which="both")
-            if a.get_legend_handles_labels()[0]:
+            if a.get_legend_handles_labels()[0] and kind != "sensing":           # its legend is the figure's
                 a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))    # beside, not over, the data
         path = out / f"{camp.name}_{kind}.png"
         png = io.BytesIO()

@@ -49,11 +49,12 @@ import numpy as np
 from .. import metrics, robot as robot_mod, scenario as scenario_mod
 from ..problem import ALL_IDS
 
-BUILTIN = ("scaling", "scaling_limits", "montecarlo", "pareto", "observers", "montecarlo_ur5")
+BUILTIN = ("scaling", "scaling_limits", "montecarlo", "pareto", "observers", "montecarlo_ur5", "sensing",
+           "sensing_ur5")
 _TOP = {"name", "description", "scenario", "robot", "controllers", "seed", "samples", "chunk", "figures",
         "set", "initial", "scale", "grid", "sample"}
 _DISTS = {"uniform": 2, "loguniform": 2, "normal": 2, "choice": None}
-FIGURES = ("scaling", "ecdf", "pareto", "observers")     # runtime/campaign/figures.py
+FIGURES = ("scaling", "ecdf", "pareto", "observers", "sensing")     # runtime/campaign/figures.py
 _INITIAL = {"direction", "velocity_direction", "c", "cv", "case"}
 OPTIONAL_TABLES = ("sensing", "actuator")   # SPEC §13: tables a dimension may create
 MAX_TABLE_BYTES = 2**30           # runs.parquet's table in memory (as simulate.MAX_LOG_BYTES for a log)

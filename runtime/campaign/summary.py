@@ -117,6 +117,29 @@ def sweep_lines(camp: Campaign, sweep: list[dict]) -> list[tuple[dict, list[dict
     return [(dict(k), sorted(v, key=lambda p: p[key])) for k, v in out.items()]
 
 
+def _finest_first(v) -> float:
+    """Order of an encoder's counts from the finest: 0 (exact) first, then the most counts."""
+    return -np.inf if v == 0 else -float(v)
+
+
+def sensing_limits(camp: Campaign, sweep: list[dict]) -> list[dict]:
+    """Per line of the sweep (the values of every grid dimension but the first, the encoder's
+    counts): the coarsest counts at which the law still settles with every finer encoder settling
+    too ("coarsest": None when not even the finest settles), and how many of the line's points
+    settled. 0 counts is the exact encoder, the finest."""
+    key = sweep_key(camp)
+    out = []
+    for rest, pts in sweep_lines(camp, sweep):
+        coarsest = None
+        for p in sorted(pts, key=lambda p: _finest_first(p[key])):
+            if p["settling_worst"] is None:
+                break
+            coarsest = p[key]
+        out.append({**rest, "coarsest": coarsest, "settled": sum(p["settling_worst"] is not None for p in pts),
+                    "points": len(pts)})
+    return out
+
+
 def summarize(camp: Campaign, rows) -> dict:
     """Per-controller statistics, per-sweep-point tables and the claims (JSON-able)."""
     from .claims import campaign_claims          # claims reads this module's sweeps
@@ -145,6 +168,8 @@ def summarize(camp: Campaign, rows) -> dict:
             per[c]["peak_share"] = _stats((r[joint_columns(r, "peak_tau")].to_numpy(float) / lim).max(1))
         if camp.grid:
             per[c]["sweep"] = per_point(camp, rows, c)
+        if "sensing" in camp.figures and camp.grid:
+            per[c]["sensing_limits"] = sensing_limits(camp, per[c]["sweep"])
     out = {"name": camp.name, "runs": int(len(rows)), "horizon": horizon, "controllers": per, "sweep": sweep_key(camp)}
     out["claims"] = campaign_claims(camp, rows, per)
     return out
@@ -190,6 +215,31 @@ def markdown(camp: Campaign, s: dict) -> str:
                          or "no effect of " + ", ".join(k for k, _ in camp.grid[1:]))
                 table.append(f"| {c} | " + (f"{label} | " if others else "") + " | ".join(cells) + " |")
         lines += table
+    if "sensing" in camp.figures and key:
+        lines += _limits_table(camp, s)
     if s["claims"]:
         lines += ["", claims_table(s["claims"])]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _limits_table(camp: Campaign, s: dict) -> list[str]:
+    """The coarsest encoder at which each law settles (sensing_limits), a column per value of the
+    second grid dimension."""
+    key = sweep_key(camp)
+    col, values = (camp.grid[1][0], camp.grid[1][1]) if len(camp.grid) > 1 else (None, (None,))
+    out = ["", f"Coarsest {key} at which each law still settles to 1e-3 rad by the horizon, every finer value "
+               "settling too (0: the exact encoder; 'none': not even the finest; in brackets the points of the line "
+               "that settled):", "",
+           "| controller | other dimensions | " + " | ".join(f"{col} = {value_text(v)}" for v in values) + " |",
+           "|---|---|" + "---|" * len(values)]
+    for c, p in s["controllers"].items():
+        rows: dict[tuple, dict] = {}
+        for lim in p["sensing_limits"]:
+            rest = tuple((k, lim[k]) for k, _ in camp.grid[2:] if k in lim)
+            rows.setdefault(rest, {})[lim.get(col)] = lim
+        for rest, cells in rows.items():
+            label = ", ".join(f"{k} = {value_text(v)}" for k, v in rest) or "-"
+            out.append(f"| {c} | {label} | " + " | ".join(
+                ("none" if cells[v]["coarsest"] is None else value_text(cells[v]["coarsest"]))
+                + f" ({cells[v]['settled']}/{cells[v]['points']})" if v in cells else "-" for v in values) + " |")
+    return out
