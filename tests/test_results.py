@@ -397,3 +397,49 @@ def test_scaling_stops_where_the_sampled_loop_diverges():
     assert max(camp.grid[0][1]) == 200.0 and not rows.diverged.any()
     row = execute.run_one(replace(camp, grid=(("c", (300.0,)),)), "proposed", 6)
     assert row["diverged"] and "diverges from c = 300 rad" in PROSE
+
+
+# ---------------------------------------------------------------------------------- a drive's sensing
+
+def _coarsest_settling(rows, law, velocity, delay, h):
+    """Written out from the rows: the coarsest encoder (counts; 0 = exact, the finest) with which
+    the law settles and every finer encoder settles too; None when not even the exact one does."""
+    g = rows[(rows.controller == law) & (rows["sensing.velocity"] == velocity) & (rows["sensing.delay"] == delay)
+             & (rows.h == h)]
+    T = dict(zip(g["sensing.counts"].tolist(), _worst(g, "settling_time").tolist()))
+    out = None
+    for counts in sorted(T, key=lambda n: -math.inf if n == 0 else -n):
+        if math.isnan(T[counts]):
+            break
+        out = counts
+    return out
+
+
+def _counts_text(n):
+    return "none" if n is None else "exact only" if n == 0 else f"2^{int(math.log2(n))}"
+
+
+@pytest.mark.parametrize("name", ["sensing", "sensing_ur5"])
+def test_sensing_limits_recomputed_from_the_rows(name):
+    """The coarsest encoder at which each law settles, per rate, delay and velocity, written out
+    from the rows: equal to summary.json's, the same for every delay where RESULTS.md says so, and
+    quoted in RESULTS.md per law (velocity by difference, 10, 5 and 1 kHz)."""
+    rows = pd.read_parquet(CAMPAIGNS / name / "runs.parquet")
+    s = json.loads((CAMPAIGNS / name / "summary.json").read_text())
+    camp = spec.load(name)
+    grid = dict(camp.grid)
+    words = []
+    for law in camp.controllers:
+        got = {(p["h"], p["sensing.delay"], p["sensing.velocity"]): p["coarsest"]
+               for p in s["controllers"][law]["sensing_limits"]}
+        for (h, d, v), c in got.items():
+            assert c == _coarsest_settling(rows, law, v, d, h), (law, h, d, v)
+        by_delay = {d: [got[(h, d, "difference")] for h in sorted(grid["h"])] for d in grid["sensing.delay"]}
+        if len({tuple(v) for v in by_delay.values()}) == 1:
+            words.append(f"{law} " + ", ".join(_counts_text(c) for c in by_delay[0]))
+        else:
+            words.append(f"{law} (delay-dependent)")
+        if all(got[(h, d, "exact")] == min(grid["sensing.counts"][1:]) for h in grid["h"] for d in grid["sensing.delay"]):
+            words[-1] += " (exact velocity: every encoder)"
+    sentence = f"{name}, coarsest encoder with velocity by difference at 10, 5 and 1 kHz: " + "; ".join(words) + "."
+    assert sentence in PROSE, sentence

@@ -32,7 +32,9 @@ def _stats(v: np.ndarray) -> dict:
 def value_text(v) -> str:
     """A grid value for a label: a number as ``:g``, anything else (a text value such as
     ``sensing.velocity = "exact"``) as it is."""
-    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+    if isinstance(v, int) and not isinstance(v, bool):
+        return str(v)                                   # 1048576 counts, not 1.04858e+06
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def sweep_key(camp: Campaign) -> str | None:
