@@ -1,7 +1,6 @@
 """derive-all: deterministic output, --check on stale files, one-line errors on bad input."""
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,31 +23,27 @@ def _tree(root: Path) -> dict:
             if p.is_file() and "__pycache__" not in p.parts and p.name != "__init__.py"}
 
 
-def test_committed_generated_is_up_to_date():
-    r = run("--check", "--quiet")
-    assert r.returncode == 0, r.stderr
-
-
-def test_regeneration_is_byte_identical(tmp_path):
-    a, b = tmp_path / "a", tmp_path / "b"
+def test_committed_generated_is_up_to_date_and_regeneration_is_byte_identical(tmp_path):
+    """derive-all renders the committed bytes twice, under different hash seeds: once into a new
+    folder (compared file by file), once as ``--check`` of the package's own files."""
+    a = tmp_path / "a"
     assert run("--out", str(a), "--quiet", env={"PYTHONHASHSEED": "1"}).returncode == 0
-    assert run("--out", str(b), "--quiet", env={"PYTHONHASHSEED": "2"}).returncode == 0
-    ta, tb = _tree(a), _tree(b)
-    assert ta == tb
+    r = run("--check", "--quiet", env={"PYTHONHASHSEED": "2"})
+    assert r.returncode == 0, r.stderr
     committed = _tree(generated_dir())                 # the planar arms, and each shipped robot's model
     for name, folder in shipped_folders().items():
         listed = derive_cli.listed(json.loads((folder / "manifest.json").read_text()))
         committed.update({f"robots/{name}/{rel}": (folder / rel).read_bytes() for rel in listed})
-    assert ta == committed
+    assert _tree(a) == committed
 
 
 def test_check_names_tampered_and_extra_files(tmp_path):
     out = tmp_path / "gen"
-    shutil.copytree(generated_dir(), out)
+    assert run("--arm", "2:pm:ctrl", "--out", str(out), "--quiet").returncode == 0
     victim = out / "arm2pm" / "arm2pm_proposed_step.c"
     victim.write_text(victim.read_text() + "/* edited by hand */\n")
     (out / "arm2pm" / "leftover.c").write_text("/* stale */\n")
-    r = run("--check", "--quiet", "--out", str(out))
+    r = run("--check", "--quiet", "--arm", "2:pm:ctrl", "--out", str(out))
     assert r.returncode == 1
     assert "arm2pm_proposed_step.c" in r.stderr and "leftover.c" in r.stderr
     assert "arm2pm_proposed_init.c" not in r.stderr

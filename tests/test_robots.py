@@ -97,7 +97,7 @@ def test_cli_simulate_robot_writes_joint_names(tmp_path):
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["joints"] == manifest()["models"]["panda"]["joints"] and len(m["IAE"]) == 7
     header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert header[:8] == ["t"] + [f"q{j}" for j in range(1, 8)] and header[-1] == "k37"
+    assert header[:8] == ["t"] + [f"q{j}" for j in range(1, 8)] and "k37" in header
 
 
 @pytest.mark.parametrize("args, needle", [

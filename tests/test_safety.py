@@ -165,7 +165,7 @@ def test_derive_all_partial_model_set_refuses_the_package_folder():
 @pytest.mark.parametrize("args, needle", [
     (["--out", "{file}"], "exists and is not a folder"),
     (["--out", ""], "--out must name a folder"),
-    (["--check", "--scenario", "{dir}"], "cannot be read"),
+    (["--check", "--scenario", "{dir}"], "is a folder, not a file"),
     (["--out", "{dir}/g", "--arm", "50:dm"], "n_links must be <= 8"),
     (["--out", "/proc/ftsmc-no"], "--out /proc/ftsmc-no: cannot write there"),
     (["--bogus"], "unrecognized arguments: --bogus"),

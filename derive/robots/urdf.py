@@ -202,7 +202,8 @@ def from_urdf(path, name: str | None = None, tip: str | None = None, lock: dict 
                 owner[jt.child], pose[jt.child] = on_chain[jt.name], exact.POSE0
             else:
                 owner[jt.child] = owner[link]
-                pose[jt.child] = exact.compose(T, exact.motion(jt.type, _axis(el), held(jt.name)))
+                moved = jt.type in _MOVABLE                # a fixed joint's axis may be absent or zero
+                pose[jt.child] = exact.compose(T, exact.motion(jt.type, _axis(el), held(jt.name))) if moved else T
             order.append(jt.child)
 
     n = len(chain_joints)

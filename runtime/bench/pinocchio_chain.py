@@ -1,6 +1,7 @@
 """Pinocchio's C++ ``aba`` and ``rnea`` and their derivatives (``computeABADerivatives``,
 ``computeRNEADerivatives``) for a serial chain given as the manifest's plain data
-(``csrc/bench_pinocchio_chain.cpp``, header-only, built once and cached)."""
+(``csrc/bench_pinocchio_chain.cpp``, linked with the wheel's compiled algorithms, built once and
+cached)."""
 from __future__ import annotations
 
 import ctypes
@@ -8,7 +9,7 @@ import ctypes
 import numpy as np
 
 from .harness import Sampler
-from .pinocchio_planar import build_pinocchio_harness
+from .pinocchio_planar import build_pinocchio_harness, cxx_impl
 
 _TYPES = {"revolute": 0, "prismatic": 1}
 
@@ -20,7 +21,7 @@ def _c(x) -> np.ndarray:
 class PinocchioChain:
     """One chain built in Pinocchio (C++): forward (friction off tau, then ``aba``) and ``rnea``."""
 
-    impl = "C++ (pin wheel headers, header-only, g++ -O2 -DNDEBUG)"
+    impl = property(lambda self: cxx_impl())
 
     def __init__(self, chain: list[dict], gravity, p_arm, friction_index=None):
         """``friction_index``: positions of (Fc_1..Fc_n, vs, Fv_1..Fv_n) in p_friction (default: that order)."""

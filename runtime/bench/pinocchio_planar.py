@@ -37,8 +37,9 @@ def _casadi_flags() -> tuple[list[str], list[str]]:
 
 
 def build_pinocchio_harness(name: str, casadi: bool = False) -> Path:
-    """``csrc/<name>`` compiled against the pin wheel's headers (header-only, g++ -O2 -DNDEBUG)
-    into a cached shared library (about a minute the first time); ``casadi``: an executable
+    """``csrc/<name>`` compiled against the pin wheel's headers (g++ -O2 -DNDEBUG) into a cached
+    shared library, linked with the wheel's libpinocchio_default where it has one (its compiled
+    aba, rnea and their derivatives; else header-only, minutes the first time); ``casadi``: an executable
     linked with the casadi wheel's libcasadi, Pinocchio on ``casadi::SX`` (-O0: it only builds
     expressions; several minutes the first time)."""
     prefix = _cmeel_prefix()
@@ -56,6 +57,11 @@ def build_pinocchio_harness(name: str, casadi: bool = False) -> Path:
              "-I/usr/include/eigen3", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
              "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
     link = []
+    if not casadi and (prefix / "lib" / "libpinocchio_default.so").is_file():
+        # the wheel's own compiled algorithms (its explicit instantiations for double): the harness
+        # calls them instead of instantiating every joint type again (seconds, not minutes, to build)
+        flags.append("-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
+        link = [f"-L{prefix / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
     if casadi:
         cflags, link = _casadi_flags()
         flags += cflags
@@ -73,10 +79,18 @@ def build_pinocchio_harness(name: str, casadi: bool = False) -> Path:
     return out
 
 
-class PinocchioCxx:
-    """``pinocchio::aba`` compiled from the wheel's headers (header-only, g++ -O2 -DNDEBUG)."""
+def cxx_impl() -> str:
+    """What the C++ contender is, as the bench reports it."""
+    prefix = _cmeel_prefix()
+    if prefix is not None and (prefix / "lib" / "libpinocchio_default.so").is_file():
+        return "C++ (the pin wheel's compiled libpinocchio_default; harness g++ -O2 -DNDEBUG)"
+    return "C++ (pin wheel headers, header-only, g++ -O2 -DNDEBUG)"
 
-    impl = "C++ (pin wheel headers, header-only, g++ -O2 -DNDEBUG)"
+
+class PinocchioCxx:
+    """``pinocchio::aba`` of the pin wheel (its compiled library, or its headers), called from C++."""
+
+    impl = property(lambda self: cxx_impl())
 
     def __init__(self):
         out = build_pinocchio_harness("bench_pinocchio.cpp")

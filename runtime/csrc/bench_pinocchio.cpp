@@ -46,8 +46,10 @@ static inline void pin_eval(const double *q, const double *dq, const double *tau
                             Eigen::VectorXd &tq, double *ddq) {
     const double vs = pf[nq];
     for (int i = 0; i < nq; ++i) tq[i] = tau[i] - (pf[i] * std::tanh(dq[i] / vs) + pf[nq + 1 + i] * dq[i]);
-    Eigen::Map<const Eigen::VectorXd> qv(q, nq), vv(dq, nq);
-    const Eigen::VectorXd &a = pinocchio::aba(*model, *data, qv, vv, tq);
+    /* the argument types of the library's explicit instantiation (libpinocchio_default) */
+    const Eigen::Ref<const Eigen::VectorXd> qv(Eigen::Map<const Eigen::VectorXd>(q, nq)),
+        vv(Eigen::Map<const Eigen::VectorXd>(dq, nq)), tv(tq);
+    const Eigen::VectorXd &a = pinocchio::aba(*model, *data, qv, vv, tv);
     for (int i = 0; i < nq; ++i) ddq[i] = a[i];
 }
 

@@ -17,6 +17,10 @@
 #include <pinocchio/multibody.hpp>
 
 namespace {
+/* the argument types of the library's explicit instantiations (libpinocchio_default) */
+using Ref = Eigen::Ref<const Eigen::VectorXd>;
+using MRef = Eigen::Ref<Eigen::MatrixXd>;
+
 struct Chain {
     pinocchio::Model model;
     pinocchio::Data data;
@@ -44,8 +48,8 @@ inline const Eigen::VectorXd &forward(Chain &c, const double *q, const double *d
     const int n = static_cast<int>(c.model.nv);
     const double vs = pf[n];
     for (int i = 0; i < n; ++i) c.tq[i] = tau[i] - (pf[i] * std::tanh(dq[i] / vs) + pf[n + 1 + i] * dq[i]);
-    Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n);
-    return pinocchio::aba(c.model, c.data, qv, vv, c.tq);
+    const Ref qv(Eigen::Map<const Eigen::VectorXd>(q, n)), vv(Eigen::Map<const Eigen::VectorXd>(dq, n)), tv(c.tq);
+    return pinocchio::aba(c.model, c.data, qv, vv, tv);
 }
 
 /* computeABADerivatives at tau - F(q'); dq''/dq' gets -N^-1 dF/dq'; N^-1 filled (Pinocchio: upper). */
@@ -57,16 +61,19 @@ inline void dforward(Chain &c, const double *q, const double *dq, const double *
         c.tq[i] = tau[i] - (pf[i] * t + pf[n + 1 + i] * dq[i]);
         c.dF[i] = pf[i] * (1.0 - t * t) / vs + pf[n + 1 + i];
     }
-    Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n);
-    pinocchio::computeABADerivatives(c.model, c.data, qv, vv, c.tq, c.d1, c.d2, c.d3);
+    const Ref qv(Eigen::Map<const Eigen::VectorXd>(q, n)), vv(Eigen::Map<const Eigen::VectorXd>(dq, n)), tv(c.tq);
+    MRef d1(c.d1), d2(c.d2), d3(c.d3);
+    pinocchio::computeABADerivatives(c.model, c.data, qv, vv, tv, d1, d2, d3);
     c.d3.triangularView<Eigen::StrictlyLower>() = c.d3.transpose().triangularView<Eigen::StrictlyLower>();
     for (int j = 0; j < n; ++j) c.d2.col(j) -= c.d3.col(j) * c.dF[j];
 }
 
 inline void dinverse(Chain &c, const double *q, const double *dq, const double *a) {
     const int n = static_cast<int>(c.model.nv);
-    Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n), av(a, n);
-    pinocchio::computeRNEADerivatives(c.model, c.data, qv, vv, av, c.d1, c.d2, c.d3);
+    const Ref qv(Eigen::Map<const Eigen::VectorXd>(q, n)), vv(Eigen::Map<const Eigen::VectorXd>(dq, n)),
+        av(Eigen::Map<const Eigen::VectorXd>(a, n));
+    MRef d1(c.d1), d2(c.d2), d3(c.d3);
+    pinocchio::computeRNEADerivatives(c.model, c.data, qv, vv, av, d1, d2, d3);
     c.d3.triangularView<Eigen::StrictlyLower>() = c.d3.transpose().triangularView<Eigen::StrictlyLower>();
 }
 
@@ -82,7 +89,8 @@ void copy_out(const Chain &c, double *d1, double *d2, double *d3) {     /* row-m
 
 inline const Eigen::VectorXd &inverse(Chain &c, const double *q, const double *dq, const double *a) {
     const int n = static_cast<int>(c.model.nv);
-    Eigen::Map<const Eigen::VectorXd> qv(q, n), vv(dq, n), av(a, n);
+    const Ref qv(Eigen::Map<const Eigen::VectorXd>(q, n)), vv(Eigen::Map<const Eigen::VectorXd>(dq, n)),
+        av(Eigen::Map<const Eigen::VectorXd>(a, n));
     return pinocchio::rnea(c.model, c.data, qv, vv, av);
 }
 }  // namespace
