@@ -20,7 +20,7 @@ import numpy as np
 
 from . import files, scenario
 from .ccode import FLOAT_SUFFIX, generate, specialize_powers, work_sizes
-from .problem import check_conditions, sines_eval
+from .problem import check_conditions, reference_start
 from .robot import Robot
 
 PRECISIONS = ("float", "double")
@@ -50,7 +50,7 @@ def physical_names(robot: Robot) -> list[str]:
 
 def example_values(scen: scenario.Scenario, precision: str) -> dict[str, str]:
     """example/main.c's constants: q0, dq0 of case 1 and the reference at t = 0."""
-    qd = sines_eval(*scen.reference.packed(), scen.n, 0.0)
+    qd = reference_start(scen)
     c = scen.cases[0]
     vec = lambda v: ", ".join(_c_real(x, precision) for x in v)      # noqa: E731
     return {"EXAMPLE_Q0": vec(c.q0), "EXAMPLE_DQ0": vec(c.dq0), "EXAMPLE_QD": vec(qd[0]),

@@ -17,7 +17,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .problem import Problem, SimulationError, initial_state, k3_index, no_friction, sines_eval
+from .problem import Problem, SimulationError, initial_state, k3_index, no_friction, reference_at, sines_eval
 from .robot import INERTIAL, Robot
 
 INSTALL = "--plant mujoco needs MuJoCo: install ftsmc[mujoco] (pip install 'ftsmc[mujoco]')"
@@ -171,7 +171,7 @@ def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
             t = k * h
             d.time = t
             q, dq = d.qpos[qadr].copy(), d.qvel[vadr].copy()
-            qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
+            qd, dqd, ddqd = reference_at(prob, k)
             tau, xn, s, dhat, tau_cmd = (np.ravel(v) for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
             if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
                 raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)

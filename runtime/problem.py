@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .robot import Robot
-from .scenario import Scenario, ScenarioError
+from .scenario import Sampled, Scenario, ScenarioError
 
 MAX_LOG_BYTES = 2**30      # one run's in-memory log
 CONTROLLER_IDS = ("proposed", "ftdo", "sto", "ndo", "nftsmc", "ftntsmc", "ntsmc")   # SPEC §6
@@ -50,6 +50,7 @@ class Problem:
     ref: tuple[int, np.ndarray]
     dist: tuple[int, np.ndarray]
     tau_max: np.ndarray        # actuator limits (SPEC §9), +inf where a joint has none
+    ref_table: np.ndarray | None = None   # a file's reference: (n_steps, 3 nq) qd, qd', qd'' per sample; None: ref's sines
 
     @property
     def model(self) -> str:
@@ -125,10 +126,13 @@ def problem(scen: Scenario, controller: str = "proposed", case: int = 1) -> Prob
             f"the log would take {size / 2**30:.3g} GiB ({scen.n_steps} samples, log_every = {scen.log_every}), "
             f"over the limit of {MAX_LOG_BYTES / 2**30:g} GiB (simulate.MAX_LOG_BYTES); raise log_every")
     c = scen.cases[case - 1]
+    sampled = isinstance(scen.reference, Sampled)
+    ref = (0, np.zeros(robot.n)) if sampled else scen.reference.packed()
     return Problem(robot, controller, robot.n, scen.n_steps, scen.log_every, scen.h, p_ctrl,
                    _ordered(values, arm, "nominal"), _ordered(scen.plant, arm, "plant"),
                    _ordered(scen.plant, fric, "plant friction"), np.asarray(c.q0, float), np.asarray(c.dq0, float),
-                   scen.reference.packed(), scen.disturbance.packed(), np.asarray(scen.tau_max, float))
+                   ref, scen.disturbance.packed(), np.asarray(scen.tau_max, float),
+                   scen.reference.table(scen.h, scen.n_steps) if sampled else None)
 
 
 def no_friction(robot: Robot) -> np.ndarray:
@@ -147,6 +151,21 @@ def k3_index(prob_or_robot, controller: str | None = None) -> int:
     robot, cid = (prob_or_robot.robot, prob_or_robot.controller) if controller is None else (prob_or_robot, controller)
     names = robot.entries(f"{cid}_step", "x")
     return names.index("k3_1") if "k3_1" in names else -1
+
+
+def reference_at(prob: Problem, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """qd, qd', qd'' of sample k (t = k h): the file reference's table row, else the sines."""
+    if prob.ref_table is not None:
+        row = prob.ref_table[k]
+        return row[:prob.nq], row[prob.nq:2 * prob.nq], row[2 * prob.nq:]
+    return sines_eval(*prob.ref, prob.nq, k * prob.h)
+
+
+def reference_start(scen: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """qd, qd', qd'' at t = 0 (the sines term by term, as the C loop)."""
+    if isinstance(scen.reference, Sampled):
+        return scen.reference.start()
+    return sines_eval(*scen.reference.packed(), scen.n, 0.0)
 
 
 def sines_eval(K, spec, nq, t):

@@ -19,17 +19,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import params
+from . import params, reference as reference_mod
+from .reference import Sampled
 from .robot import Robot, load as load_robot
 from .values import ScenarioError, number, table, unknown, vector
 
-__all__ = ["Scenario", "Case", "Sines", "ScenarioError", "load", "parse", "read", "parse_value", "unknown",
+__all__ = ["Scenario", "Case", "Sines", "Sampled", "ScenarioError", "load", "parse", "read", "parse_value", "unknown",
            "gain_names", "controller_ids", "MAX_STEPS", "MIN_STEPS"]
 
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
             "disturbance", "reference", "gains", "controllers", "cases")
 SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos", "chirp"),
-                "reference": ("offset", "freq", "sin", "cos")}
+                "reference": ("offset", "freq", "sin", "cos") + reference_mod.KEYS}
 CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
 MIN_STEPS = 3              # samples per run: metrics over the last half need two there
@@ -77,7 +78,7 @@ class Scenario:
     log_every: int
     settle_tol: float
     cases: tuple[Case, ...]
-    reference: Sines
+    reference: Sines | Sampled          # sums of sines, or a file's (runtime.reference)
     disturbance: Sines
     tau_max: tuple[float, ...]          # +inf where a joint has no limit (SPEC §9)
     limits_set: bool                    # [limits] tau_max given explicitly (firmware needs a decision)
@@ -112,6 +113,8 @@ class Scenario:
         """A copy with typed fields changed (e.g. ``log_every=1``, ``horizon=...``, ``cases=...``)."""
         out = dataclasses.replace(self, **changes)
         _check_steps(out.h, out.horizon)
+        if isinstance(out.reference, Sampled) and (out.h, out.horizon) != (self.h, self.horizon):
+            reference_mod.build(out.raw["reference"], out.robot, out.h, out.n_steps)   # still within it
         return out
 
 
@@ -170,9 +173,10 @@ def check_keys(scen: dict) -> None:
 
 # ----------------------------------------------------------------------------------- reading
 def read(path) -> dict:
-    """A TOML file as a dict; a missing, unreadable or invalid file is one line naming it."""
+    """A TOML file as a dict; a missing, unreadable or invalid file is one line naming it. A file
+    named in it (reference.samples, reference.waypoints) is relative to the file."""
     try:
-        return tomllib.loads(Path(path).read_text())
+        return _anchor(tomllib.loads(Path(path).read_text()), Path(path).parent)
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {path} does not exist") from None
     except (IsADirectoryError, NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
@@ -181,10 +185,28 @@ def read(path) -> dict:
         raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
 
 
+def _anchor(raw: dict, folder: Path) -> dict:
+    """``raw`` with its reference file made absolute (relative to ``folder``)."""
+    ref = raw.get("reference")
+    for key in reference_mod.FILE_KEYS if isinstance(ref, dict) else ():
+        if isinstance(ref.get(key), str) and ref[key]:
+            ref[key] = str((folder / ref[key]).absolute())
+    return raw
+
+
+def file_reference(ref) -> bool:
+    """A [reference] table naming a file (samples or waypoints)."""
+    return isinstance(ref, dict) and any(k in ref for k in reference_mod.FILE_KEYS)
+
+
 def merge(base: dict, over: dict) -> dict:
-    """``over`` merged into a copy of ``base`` (tables recursively, everything else replaced)."""
+    """``over`` merged into a copy of ``base`` (tables recursively, everything else replaced; a
+    [reference] naming a file replaces the base's [reference] whole)."""
     out = copy.deepcopy(base)
     for k, v in over.items():
+        if k == "reference" and file_reference(v):
+            out[k] = copy.deepcopy(v)
+            continue
         out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
     return out
 
@@ -209,6 +231,8 @@ def apply_overrides(scen: dict, overrides) -> dict:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {key}: {part} is not a table")
+        if parents == ["reference"] and leaf in reference_mod.FILE_KEYS:
+            node.clear()                         # a file reference replaces the sines
         node[leaf] = parse_value(value.strip())
     return scen
 
@@ -235,10 +259,24 @@ def load(path=None, overrides=(), robot=None) -> Scenario:
     """``robot``'s scenario (a Robot, a folder or a name; default the paper's arm), merged with
     the file at ``path`` and ``key.sub=value`` overrides, parsed."""
     robot = load_robot(robot)
-    raw = base(robot)
-    if path is not None:
-        raw = merge(raw, read(path))
-    return parse(apply_overrides(raw, overrides), robot)
+    raw0 = base(robot)
+    raw = merge(raw0, read(path)) if path is not None else copy.deepcopy(raw0)
+    raw = apply_overrides(raw, overrides)
+    scen = parse(raw, robot)
+    if isinstance(scen.reference, Sampled) and raw.get("reference") != raw0.get("reference") \
+            and raw.get("cases") == raw0.get("cases"):
+        scen = parse(rebase_cases(raw, parse(raw0, robot).reference, scen.reference), robot)
+    return scen
+
+
+def rebase_cases(raw: dict, old, new) -> dict:
+    """``raw`` whose cases keep their errors from the reference's start when the reference is
+    replaced: q(0) = qd_new(0) + (q(0) - qd_old(0)), the same for q'(0)."""
+    (q_old, dq_old), (q_new, dq_new) = old.at0(), new.at0()
+    out = copy.deepcopy(raw)
+    out["cases"] = [{"q0": (q_new + np.asarray(c["q0"], float) - q_old).tolist(),
+                     "dq0": (dq_new + np.asarray(c["dq0"], float) - dq_old).tolist()} for c in raw["cases"]]
+    return out
 
 
 # ----------------------------------------------------------------------------------- parsing
@@ -312,7 +350,9 @@ def parse(raw: dict, robot=None) -> Scenario:
             raise ScenarioError(f"[controllers.{cid}] must be a table")
         for key, value in tbl.items():
             number(value, f"controllers.{cid}.{key}")
-    reference = _sines(table(raw, "reference"), "reference", n)
+    ref = table(raw, "reference")
+    reference = reference_mod.build(ref, robot, h, int(round(horizon / h))) if file_reference(ref) \
+        else _sines(ref, "reference", n)
     disturbance = _sines(table(raw, "disturbance"), "disturbance", n)
     limits = raw.get("limits", {})
     if not isinstance(limits, dict):

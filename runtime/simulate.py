@@ -20,7 +20,7 @@ import numpy as np
 from .build import BuildError, open_shared
 from .problem import (ALL_IDS, CONTROLLER_IDS, MAX_LOG_BYTES, VARIANT_IDS, Problem, SimulationError,  # noqa: F401
                       check_conditions, controller_gains, initial_state, k3_index, log_bytes, no_friction, problem,
-                      sines_eval, sines_rate)
+                      reference_at, sines_eval, sines_rate)
 from .scenario import Scenario, load
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ def _loop_lib(robot, controller: str) -> ctypes.CDLL:
     lib = open_shared(sources, [robot.root / model], tuple(f"-D{k}={v}" for k, v in defs.items()), tag=f"loop-{model}-{controller}")
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     lib.ftsmc_closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [dp] * 8 + [
-        ctypes.c_int, dp, ctypes.c_int, dp, dp]
+        ctypes.c_int, dp, ctypes.c_int, dp, dp, ctypes.c_void_p]
     lib.ftsmc_closed_loop.restype = ctypes.c_int
     lib.ftsmc_ncols.restype = ctypes.c_int
     return lib
@@ -79,7 +79,8 @@ def run_c(prob: Problem) -> np.ndarray:
     rc = lib.ftsmc_closed_loop(prob.n_steps, prob.log_every, prob.h, c(prob.p_ctrl), c(prob.tau_max),
                                c(prob.p_nom), c(prob.p_plant),
                                c(prob.p_fric), c(x0 if x0.size else np.zeros(1)), c(prob.q0), c(prob.dq0),
-                               prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log)
+                               prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log,
+                               None if prob.ref_table is None else prob.ref_table.ctypes.data)
     if rc:
         t = (rc - 1) * prob.h
         raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
@@ -103,7 +104,7 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
     rows = []
     for k in range(prob.n_steps):
         t = k * h
-        qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
+        qd, dqd, ddqd = reference_at(prob, k)
         tau, xn, s, dhat, tau_cmd = (np.asarray(v, float).ravel()
                                      for v in step(q, dq, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_cmd)):
@@ -129,7 +130,10 @@ def to_trajectory(prob: Problem, log: np.ndarray, case: int) -> Trajectory:
     n = prob.nq
     cols = lambda k: log[:, 1 + k * n:1 + (k + 1) * n]
     k3 = cols(7) if log.shape[1] > 1 + 7 * n else None
-    dqd = sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
+    if prob.ref_table is not None:
+        dqd = prob.ref_table[::prob.log_every, n:2 * n][:len(log)].copy()
+    else:
+        dqd = sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
     return Trajectory(prob.controller, case, log[:, 0], cols(0), cols(1), cols(2), cols(3), cols(4), cols(5),
                       cols(6), k3, prob.h * prob.log_every, dqd=dqd)
 

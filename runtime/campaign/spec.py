@@ -152,8 +152,11 @@ class Campaign:
             case = self.base["cases"][ini.get("case", 1) - 1]
             return list(case["q0"]), list(case["dq0"])
         ref = scen["reference"]
-        qd0 = np.asarray(ref["offset"], float) + np.asarray(ref["cos"], float).sum(1)
-        dqd0 = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
+        if scenario_mod.file_reference(ref):                      # a file's reference: its start
+            qd0, dqd0 = scenario_mod.parse(scen, self.robot).reference.at0()
+        else:
+            qd0 = np.asarray(ref["offset"], float) + np.asarray(ref["cos"], float).sum(1)
+            dqd0 = (np.asarray(ref["freq"], float) * np.asarray(ref["sin"], float)).sum(1)
         d = self._direction(inputs, "direction", "d")
         dv = self._direction(inputs, "velocity_direction", "dv", default=d)
         cv = inputs.get("cv", ini.get("cv", 0.0))

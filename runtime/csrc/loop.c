@@ -1,5 +1,6 @@
 /* Closed loop of SPEC §5 in C: controller step at h (explicit Euler inside the generated step),
- * plant by RK4 with the torque held, sums-of-sines reference and disturbance.
+ * plant by RK4 with the torque held, sums-of-sines disturbance, and reference (sums of sines, or
+ * a table of qd, qd', qd'' per sample: a reference from a file, runtime/reference.py).
  * Compiled once per (model, controller) by ftsmc.runtime.simulate with
  *   -DNQ -DNX -DNP -DNA -DNF -DK3_INDEX -DSTEP=<sym> -DFD=<sym>
  *   -DSTEP_H="<sym>.h" -DFD_H="<sym>.h"                      (hand-written, not generated) */
@@ -86,11 +87,13 @@ int ftsmc_ncols(void) { return NCOLS; }
 /* Runs n_steps samples, logging every log_every-th (rows = ceil(n_steps / log_every)).
  * tau_max: actuator limits (+inf: none); the plant gets, and the log holds, the applied torque.
  * p_nom: nominal arm parameters (for the true D = q''_true - f0); f0 uses zero friction.
+ * ref_tab: NULL (the sines of ref), or n_steps rows of qd, qd', qd'' (3 NQ each).
  * Returns 0, or 1 + the index of the first sample whose torque or state is not finite
  * (or whose commanded torque is NaN). */
 int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl, const double *tau_max,
                       const double *p_nom, const double *p_plant, const double *p_fric, const double *x0,
-                      const double *q0, const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log) {
+                      const double *q0, const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log,
+                      const double *ref_tab) {
     double q[NQ], dq[NQ], qd[NQ], dqd[NQ], ddqd[NQ], x[NX > 0 ? NX : 1], xn[NX > 0 ? NX : 1];
     double tau[NQ], tau_cmd[NQ], s[NQ], dhat[NQ], td[NQ], td_half[NQ], td_next[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
     const double *stages[4];
@@ -108,7 +111,13 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
     sines(Kd, dist, 0.0, td, 0, 0);
     for (k = 0; k < n_steps; ++k) {
         double t = k * h;
-        sines(Kr, ref, t, qd, dqd, ddqd);
+        if (ref_tab) {
+            const double *rk = ref_tab + (long)k * 3 * NQ;
+            memcpy(qd, rk, sizeof qd);
+            memcpy(dqd, rk + NQ, sizeof dqd);
+            memcpy(ddqd, rk + 2 * NQ, sizeof ddqd);
+        } else
+            sines(Kr, ref, t, qd, dqd, ddqd);
         arg[0] = q; arg[1] = dq; arg[2] = qd; arg[3] = dqd; arg[4] = ddqd; arg[5] = x; arg[6] = p_ctrl;
         arg[7] = tau_max;
         res[0] = tau; res[1] = xn; res[2] = s; res[3] = dhat; res[4] = tau_cmd;
