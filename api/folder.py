@@ -118,14 +118,19 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     say(f"deriving {model.name} ({model.n} joints) with every controller ...")
     rendered = derive_cli.render_all([(model, True)], progress=False, baked=(model.name,))   # + baked dynamics
     keep = (marker or {}).get("overrides", {}) if not overrides else overrides    # a remake keeps the hand-set values
+    copies = _reference_copy(folder, keep) if overrides else _kept_copy(folder, keep)
     marker = marker or {"generator": "ftsmc new", "files": {}}
     marker.update(urdf=Path(urdf).name, name=model.name, tip=tip, lock=dict(lock or {}), overrides=keep)
     tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
     import tempfile
     with tempfile.TemporaryDirectory(prefix="ftsmc-new-") as tmp:       # every check before DIR is touched
         derive_cli.write(rendered, Path(tmp))
+        for rel, data in copies.items():
+            (Path(tmp) / rel).write_bytes(data)
         text = scenario_text(robot_mod.from_folder(tmp, "DIR"), marker, tuned)
     derive_cli.write(rendered, folder)
+    for rel, data in copies.items():
+        _own(folder, marker, rel, data)
     _own(folder, marker, SCENARIO, text.encode())
     _write_marker(folder, marker)
     say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
@@ -136,6 +141,40 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
         f"ftsmc compare --robot {folder} --out {folder.name}-compare; "
         f"ftsmc export --robot {folder} --bake --out {folder.name}-fw")
     return folder
+
+
+def _reference_copy(folder: Path, over: dict) -> dict[str, bytes]:
+    """A hand-set [reference] naming a file: the file's bytes to keep in the folder (``over`` then
+    names the copy, relative to the folder, and pins its sha256)."""
+    from ftsmc.runtime import reference, scenario
+    ref = over.get("reference")
+    if not scenario.file_reference(ref):
+        return {}
+    key = next(k for k in reference.FILE_KEYS if k in ref)
+    src = Path(str(ref[key]))
+    try:
+        data = src.read_bytes()
+    except OSError as e:
+        raise FolderError(f"reference.{key} = {str(src)!r}: cannot be read ({type(e).__name__})") from None
+    rel = f"reference-{key}.csv"
+    if src.absolute() != (folder / rel).absolute():
+        _check_ours(folder, read_marker(folder) or {"files": {}}, rel)
+    over["reference"] = {**ref, key: rel, "sha256": _sha(data)}
+    return {rel: data}
+
+
+def _kept_copy(folder: Path, over: dict) -> dict[str, bytes]:
+    """A remake: the folder's copy of the reference file, as it is (its sha256 is checked when read)."""
+    from ftsmc.runtime import reference, scenario
+    ref = over.get("reference")
+    if not scenario.file_reference(ref):
+        return {}
+    rel = next(ref[k] for k in reference.FILE_KEYS if k in ref)
+    data = (folder / rel).read_bytes() if (folder / rel).is_file() else b""
+    if _sha(data) != ref.get("sha256"):
+        raise FolderError(f"{folder / rel}: the copy of the reference was edited or removed since ftsmc new made it "
+                          "(sha256 differs); remove it and give the file again with --set or --scenario")
+    return {rel: data}
 
 
 def tuned_ids(folder: Path) -> list[str]:

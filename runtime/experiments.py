@@ -15,7 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import files, metrics, scenario, verdicts
-from .scenario import Scenario
+from .scenario import Sampled, Scenario
 from .verdicts import section4
 from .simulate import CONTROLLER_IDS, PLANTS, Trajectory, controller_gains, log_bytes, simulate
 
@@ -60,7 +60,7 @@ def _full_rate(scen: Scenario) -> bool:
 def run(scen: Scenario, controller: str, case: int, plant: str = "generated") -> tuple[Trajectory, dict]:
     """One run and its metrics; the returned trajectory is at the rate the metrics used."""
     traj = simulate(scen.replace(log_every=1) if _full_rate(scen) else scen, controller, case, plant=plant)
-    m = metrics.compute(traj, scen.settle_tol, controller_gains(scen, controller))
+    m = metrics.compute(traj, scen.settle_tol, controller_gains(scen, controller), list(scen.tau_max))
     m["joints"] = scen.robot.joints      # column j of q, tau, ...
     return traj, m
 
@@ -133,7 +133,22 @@ def run_simulate(args) -> int:
             print(f"{len(figs)} figures in {stage.folder}")
         if len(cases) > 1:
             stage.write("metrics.json", files.json_text({str(c): m for c, m in results.items()}))
+        if isinstance(scen.reference, Sampled):
+            info = reference_record(scen.reference)
+            stage.write("reference.json", files.json_text(info))
+            print(f"reference: {info['kind']} {info['file']}, ends at {info['end']:.6g} s"
+                  + (f"; waypoints reached at t = {', '.join(f'{t:.6g}' for t in info['times'])} s"
+                     if info["kind"] == "waypoints" else ""), flush=True)
     return 0
+
+
+def reference_record(ref: Sampled) -> dict:
+    """reference.json: the file reference a run followed (waypoints: when each is reached)."""
+    out = {"kind": ref.kind, "file": ref.path, "sha256": ref.sha256, "joints": list(ref.joints), "end": ref.end}
+    if ref.kind == "waypoints":
+        out.update(times=list(ref.times), hold=ref.hold, velocity=list(ref.limits[0]),
+                   acceleration=list(ref.limits[1]), jerk=list(ref.limits[2]))
+    return out
 
 
 def _case(text: str, ncase: int) -> int:

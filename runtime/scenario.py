@@ -29,8 +29,9 @@ __all__ = ["Scenario", "Case", "Sines", "Sampled", "ScenarioError", "load", "par
 
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
             "disturbance", "reference", "gains", "controllers", "cases")
+SINES_KEYS = ("offset", "freq", "sin", "cos")
 SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos", "chirp"),
-                "reference": ("offset", "freq", "sin", "cos") + reference_mod.KEYS}
+                "reference": SINES_KEYS + reference_mod.KEYS}
 CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
 MIN_STEPS = 3              # samples per run: metrics over the last half need two there
@@ -176,7 +177,7 @@ def read(path) -> dict:
     """A TOML file as a dict; a missing, unreadable or invalid file is one line naming it. A file
     named in it (reference.samples, reference.waypoints) is relative to the file."""
     try:
-        return _anchor(tomllib.loads(Path(path).read_text()), Path(path).parent)
+        return anchor(tomllib.loads(Path(path).read_text()), Path(path).parent)
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {path} does not exist") from None
     except (IsADirectoryError, NotADirectoryError, PermissionError, UnicodeDecodeError) as e:
@@ -185,7 +186,7 @@ def read(path) -> dict:
         raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
 
 
-def _anchor(raw: dict, folder: Path) -> dict:
+def anchor(raw: dict, folder: Path) -> dict:
     """``raw`` with its reference file made absolute (relative to ``folder``)."""
     ref = raw.get("reference")
     for key in reference_mod.FILE_KEYS if isinstance(ref, dict) else ():
@@ -232,7 +233,8 @@ def apply_overrides(scen: dict, overrides) -> dict:
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {key}: {part} is not a table")
         if parents == ["reference"] and leaf in reference_mod.FILE_KEYS:
-            node.clear()                         # a file reference replaces the sines
+            for k in SINES_KEYS:                 # a file reference replaces the sines
+                node.pop(k, None)
         node[leaf] = parse_value(value.strip())
     return scen
 

@@ -14,7 +14,8 @@ import numpy as np
 
 from . import kinematics
 from .robot import Robot
-from .scenario import ScenarioError, default_data, parse
+from . import reference as reference_mod
+from .scenario import ScenarioError, Sines, anchor, default_data, file_reference, parse, rebase_cases
 
 MARGIN = 0.10                 # of each joint's range, kept free around the reference
 MIN_CONDITIONING = 0.05       # sigma_min / sigma_max of the tip Jacobian, at q_c and along the reference
@@ -276,7 +277,11 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
             "  " + ", ".join(r.joints),
             "Values marked 'hand-set' replace the rules'. Put your own changes in a file given with",
             "--scenario (merged over this one): ftsmc tune rewrites this file.")
-    d.set("name", r.name).set("model", r.name).set("horizon", HORIZON, "s")
+    over = dict(overrides or {})
+    user_ref = _user_reference(ch, over.pop("reference")) if file_reference(over.get("reference")) else None
+    horizon = HORIZON if user_ref is None else min(HORIZON, user_ref[0].end)
+    d.set("name", r.name).set("model", r.name).set("horizon", horizon, "s" if horizon == HORIZON else
+                                                   "s: the user's reference ends then")
     d.set("h", H, "controller/observer sample time and plant RK4 step, s").set("log_every", 10)
     d.set("settle_tol", 1e-3, "rad")
     d.table("nominal", "Inertial parameters: the URDF's (manifest defaults), each body's 10 entries times its",
@@ -296,10 +301,18 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
             "cos_ij cos(freq_ij t)).", "tau_d: a bias and two tones (2 and 3 rad/s) per joint, sized like the friction.")
     d.set("offset", list(a / 2)).set("freq", [[2.0, 3.0]] * n)
     d.set("sin", [[float(x), 0.0] for x in a]).set("cos", [[0.0, float(x) / 2] for x in a])
-    d.table("reference", f"qd_i = q_c,i + A_i sin(w_i t). {ch.why['reference']}.", f"{ch.why['amplitude']}.",
-            *[f"note: {x}" for x in ch.notes])
-    d.set("offset", list(ch.q_c)).set("freq", [[float(w)] for w in ch.freq])
-    d.set("sin", [[float(x)] for x in ch.amp]).set("cos", [[0.0]] * n)
+    if user_ref is None:
+        d.table("reference", f"qd_i = q_c,i + A_i sin(w_i t). {ch.why['reference']}.", f"{ch.why['amplitude']}.",
+                *[f"note: {x}" for x in ch.notes])
+        d.set("offset", list(ch.q_c)).set("freq", [[float(w)] for w in ch.freq])
+        d.set("sin", [[float(x)] for x in ch.amp]).set("cos", [[0.0]] * n)
+    else:
+        ref, worst, section = user_ref
+        d.table("reference", f"The user's reference (hand-set; a copy kept in this folder, pinned by its sha256): "
+                f"{ref.kind}, ending at {ref.end:.6g} s. The tip Jacobian's sigma_min / sigma_max along it >= "
+                f"{worst:.3g} (the rules ask >= {MIN_CONDITIONING}).")
+        for k, v in section.items():
+            d.set(k, v, "hand-set")
     d.table("gains", "Gains: " + ("chosen by ftsmc tune (SPEC §11; the record is in tuning/)." if tuned else
                                   "the paper's (SPEC §5) until ftsmc tune chooses them (SPEC §11)."),
             *([f"proposed: {tuned['proposed']}"] if "proposed" in tuned else []))
@@ -310,17 +323,34 @@ def render(ch: Choices, gains: dict | None = None, tuned: dict | None = None, ov
         d.table(f"controllers.{cid}", *([f"{cid}: {tuned[cid]}"] if cid in tuned else []))
         for k, v in tbl.items():
             d.set(k, v, "hand-set" if k in marks.get(f"controllers.{cid}", ()) else "")
-    over = dict(overrides or {})
     cases = [(q0, dq0, "") for q0, dq0 in ch.cases]
     cases_comment = f"Five initial states: {ch.why['cases']}."
+    if user_ref is not None:
+        sines = Sines(tuple(ch.q_c), tuple((float(w),) for w in ch.freq), tuple((float(a),) for a in ch.amp),
+                      ((0.0,),) * n, (0.0,) * n)
+        moved = rebase_cases({"cases": [{"q0": list(q), "dq0": list(v)} for q, v in ch.cases]}, sines, user_ref[0])
+        cases = [(c["q0"], c["dq0"], "") for c in moved["cases"]]
+        cases_comment = (f"Five initial states: {ch.why['cases'].split('; qd')[0]}, from the start of the "
+                         "user's reference (the same errors as from the rules' sines).")
     if "cases" in over:
         cases = [(c["q0"], c["dq0"], "hand-set") for c in over.pop("cases")]
         cases_comment = "Initial states: hand-set."
     d.override(over)
     text = d.text(cases, cases_comment)
     import tomllib
-    parse(tomllib.loads(text), r)                     # the file must be a valid scenario of the robot
+    parse(anchor(tomllib.loads(text), r.root), r)     # the file must be a valid scenario of the robot
     return text
+
+
+def _user_reference(ch: Choices, section: dict) -> tuple:
+    """(the file reference, the worst conditioning along it, the section as written) of a hand-set
+    [reference] naming a file (relative to the robot's folder)."""
+    robot = ch.robot
+    ref = reference_mod.build(anchor({"reference": dict(section)}, robot.root)["reference"], robot, H, 1)
+    rows = kinematics.rows_for(robot)
+    rank = kinematics.generic_rank(robot, rows)
+    q = ref.evaluate(np.linspace(0.0, ref.end, TIME_POINTS))[0]
+    return ref, min(kinematics.conditioning(robot, qk, rows, rank) for qk in q), section
 
 
 def _paths(d: dict, prefix: str = "") -> list[str]:

@@ -128,6 +128,8 @@ def test_a_long_single_joint_move_takes_the_closed_form_time(tmp_path):
 
 # --- refusals: one line, exit 2 -----------------------------------------------------------------
 def _refused(capsys, scen_file, needle, robot="ur5", *more):
+    if not scen_file.exists():
+        scen_file.write_text("")
     rc = cli.main(["simulate", "--robot", robot, "--scenario", str(scen_file), "--no-figures",
                    "--out", str(scen_file.parent / "out"), *more])
     err = capsys.readouterr().err
@@ -204,3 +206,34 @@ def test_refuses_waypoints_without_stated_limits_and_sines_beside_a_file(tmp_pat
     assert math.isclose(ok.reference.times[1], 1 / 1 + 1 / 2 + 2 / 5)
     with pytest.raises(scenario.ScenarioError, match="takes no sines"):
         scenario.load(overrides=["reference.waypoints=w.csv", "reference.offset=[0, 0]"])
+
+
+# --- a robot folder keeps a copy of the file ---------------------------------------------------
+def test_a_robot_folder_keeps_the_file_pinned_and_every_command_follows_it(own_arm, tmp_path, capsys):
+    import json
+    (tmp_path / "own.urdf").write_text((own_arm[0] / "own_arm" / "own_arm.urdf").read_text())
+    _csv(tmp_path / "wp.csv", ["yaw", "pitch", "slide"], [[0.0, 0.3, 0.15], [0.8, -0.4, 0.2], [-0.5, 0.6, 0.1]])
+    folder = tmp_path / "arm"
+    rc = cli.main(["new", str(folder), "--urdf", str(tmp_path / "own.urdf"), "--no-tune", "--set",
+                   f"reference.waypoints={tmp_path / 'wp.csv'}", "--set", "reference.acceleration=3",
+                   "--set", "reference.jerk=20", "--set", "reference.hold=0.5"])
+    assert rc == 0, capsys.readouterr().err
+    copy = folder / "reference-waypoints.csv"
+    assert copy.read_bytes() == (tmp_path / "wp.csv").read_bytes()
+    marker = json.loads((folder / ".ftsmc-robot").read_text())
+    assert marker["files"]["reference-waypoints.csv"] == reference.sha256_of(copy)
+    scen = scenario.load(robot=folder)
+    assert scen.reference.path == str(copy.absolute()) and scen.reference.sha256 == reference.sha256_of(copy)
+    assert scen.horizon == pytest.approx(scen.reference.end, abs=1e-5)
+    q_start = np.asarray(scen.reference.points[0])
+    assert all(0.04 < np.max(np.abs(np.subtract(c.q0, q_start))) <= 0.2 + 1e-12 for c in scen.cases)
+    out = tmp_path / "run"
+    assert cli.main(["simulate", "--robot", str(folder), "--no-figures", "--out", str(out), "--set", "horizon=1.0"]) == 0
+    rec = json.loads((out / "reference.json").read_text())
+    assert rec["times"] == list(scen.reference.times) and rec["sha256"] == scen.reference.sha256
+    capsys.readouterr()
+    copy.write_text(copy.read_text().replace("0.8", "0.81"))           # an edited copy is caught
+    _refused(capsys, tmp_path / "none.toml", "the file was edited since it was recorded", str(folder))
+    rc = cli.main(["new", str(folder), "--urdf", str(tmp_path / "own.urdf"), "--no-tune"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "the copy of the reference was edited" in err, err
