@@ -84,6 +84,7 @@ def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
     gains = {"gains": {**base["gains"], **hand["gains"]},
              "controllers": {c: {**t, **hand["controllers"].get(c, {})} for c, t in base["controllers"].items()}}
     marks = {"gains": set(hand["gains"]), **{f"controllers.{c}": set(t) for c, t in hand["controllers"].items()}}
+    tuned = adopted(tuned)
     for cid, rec in tuned.items():
         key = "gains" if cid == "proposed" else f"controllers.{cid}"
         (gains["gains"] if cid == "proposed" else gains["controllers"].setdefault(cid, {})).update(rec["gains"])
@@ -190,7 +191,7 @@ def _record(folder: Path, cid: str) -> dict | None:
 def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
                 scheduler: str | None = None, seed: int = 0, say=print) -> list:
     """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario."""
-    from ftsmc.runtime import robot as robot_mod, scenario, tune
+    from ftsmc.runtime import heldout, robot as robot_mod, scenario, tune
     folder = Path(folder)
     marker = read_marker(folder)
     if marker is None:
@@ -201,12 +202,14 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
             raise FolderError(f"--controller must be one of {', '.join(tune.SPACE)} or all (got {cid!r})")
     _check_budget(trials, workers)
     tune.require_optuna()
-    for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + [f"{TUNING}/{c}.json" for c in ids]:
+    owned = [f"{TUNING}/{c}.json" for c in ids] + [f"{TUNING}/heldout-{c}.toml" for c in ids]
+    for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + owned:
         _check_ours(folder, marker, rel)                 # before the long work
     robot = robot_mod.from_folder(folder)
     scen = scenario.load(robot=robot)
-    outcomes = []
-    with _executor(scen, workers, scheduler) as evaluator:
+    outcomes, failed = [], []
+    ex = _executor(scen, workers, scheduler)
+    with ex as evaluator:
         for cid in ids:
             t0 = time.perf_counter()
             try:
@@ -217,15 +220,39 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
                     raise
                 say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
                 continue
-            rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1)}
+            say(f"tune {cid}: {o.comment()}; held-out check ...")
+            held = _heldout(folder, marker, scen, o, seed, ex.client)
+            rec = {**tune.record(o), "heldout": held, "comment": f"{o.comment()}; {heldout.describe(held)}",
+                   "seconds": round(time.perf_counter() - t0, 1)}
             _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
             outcomes.append(o)
-            say(f"tune {cid}: {o.comment()}")
+            say(f"tune {cid}: {heldout.describe(held)}" + ("" if held["passed"] else " -- FAILED: gains not adopted"))
+            if not held["passed"]:
+                failed.append(f"{cid}: {held['over_margin']} of {held['samples']} held-out samples "
+                              f"({held['over_margin_share']:.0%}) peak over {held['margin']:.0%} of a limit "
+                              f"(max {held['max_peak_share']:.3g}), {held['censored']} censored")
     tuned = {c: r for c in tuned_ids(folder) if (r := _record(folder, c))}
     _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
     _report(folder, marker, robot, tuned, outcomes)
     _write_marker(folder, marker)
+    if failed:
+        raise FolderError(f"held-out check failed (more than {heldout.MAX_OVER_SHARE:.0%} of the samples break the "
+                          f"torque margin; those gains are recorded in {folder / TUNING} but not adopted): " + "; ".join(failed))
     return outcomes
+
+
+def adopted(tuned: dict[str, dict]) -> dict[str, dict]:
+    """The tuning records whose gains the scenario takes: those that passed the held-out check
+    (a record made before the check existed has none)."""
+    return {c: r for c, r in tuned.items() if r.get("heldout", {}).get("passed", True)}
+
+
+def _heldout(folder: Path, marker: dict, scen, o, seed: int, client) -> dict:
+    """Write tuning/heldout-<cid>.toml (a campaign file) for the chosen gains and run it."""
+    from ftsmc.runtime import heldout, tune
+    rel = f"{TUNING}/heldout-{o.controller}.toml"
+    _own(folder, marker, rel, heldout.campaign_text(scen, o.controller, o.gains, seed).encode())
+    return heldout.run(folder / rel, o.controller, scen.tau_max, tune.TORQUE_MARGIN, client)
 
 
 class _executor:
@@ -261,7 +288,7 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
     """tuning/report.md (every tuned controller, the settling-time bounds of the tuned proposed
     gains) and tuning/front.png."""
     from ftsmc.derive import bounds
-    from ftsmc.runtime import scenario, tune
+    from ftsmc.runtime import heldout, scenario, tune
     scen = scenario.load(robot=robot)
     L = [f"# Tuning of {robot.name}", "", "SPEC §11: minimise the worst settling time (1e-3 rad) over the five cases "
          "and the chattering (high-pass RMS of tau / tau_max), subject to the gain conditions, peak |tau_i| <= "
@@ -274,6 +301,20 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
         L.append(f"| {cid} | {r['trials']} ({r['feasible_trials']}) | {c['settling']:.3g} | "
                  f"{c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} | {c['chatter']:.3g} | "
                  + ", ".join(f"{k} = {v:.4g}" for k, v in sorted(r["gains"].items())) + " |")
+    held = {c: r["heldout"] for c, r in tuned.items() if "heldout" in r}
+    if held:
+        fmt = lambda v: v if isinstance(v, str) else ("-" if v is None else f"{v:.3g}")      # noqa: E731
+        L += ["", f"Held-out verification (runtime/heldout.py; `ftsmc campaign {TUNING}/heldout-<controller>.toml` "
+              "reruns it): a Monte-Carlo set the search never saw (plant ratios, friction, disturbance, initial "
+              f"errors up to the scenario's largest); the gains are adopted when at most "
+              f"{heldout.MAX_OVER_SHARE:.0%} of its samples break the torque margin.", "",
+              "| controller | seed | samples | censored | worst settling (s) | median settling (s) | over margin | "
+              "max peak / limit | chattering median / max | adopted |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+        for cid, h in held.items():
+            L.append(f"| {cid} | {h['seed']} | {h['samples']} | {h['censored']} | {fmt(h['worst_settling'])} | "
+                     f"{fmt(h['median_settling'])} | {h['over_margin']} ({h['over_margin_share']:.0%}) | "
+                     f"{fmt(h['max_peak_share'])} | {fmt(h['chattering_median'])} / {fmt(h['chattering_max'])} | "
+                     f"{'yes' if h['passed'] else 'no'} |")
     untuned = [c for c in tune.ALL if c not in tuned]
     if untuned:
         L += ["", f"Not tuned (no feasible trial within the budget, or not asked): {', '.join(untuned)}."]

@@ -24,6 +24,7 @@ Dimension keys: ``c``, ``cv``; ``ratio.<p>`` (plant p = ratio x nominal p; ``rat
 ``ratio.m2`` joint 2; for a URDF robot ``ratio.<link>``: that body's plant scale = ratio x its
 nominal scale, see runtime/params.py); ``dist.amp`` and ``dist.freq`` (factors on the disturbance's amplitudes and
 frequencies), ``dist.chirp`` (frequency growth per second, see the scenario's [disturbance]);
+``friction`` (a factor on the plant's Coulomb and viscous friction, every joint);
 ``scale.<group>``; ``gains.<g>`` (in [gains] and in every controller table that has g);
 ``limits.tau_max``; any other dotted scenario path (``plant.Fc``, ``controllers.ndo.L``,
 ``horizon``). A scalar given for a per-joint list sets every joint; ``plant.Fc2`` sets joint 2.
@@ -212,7 +213,7 @@ def assign(scen: dict, key: str, value, scales: dict | None, robot: robot_mod.Ro
     """Apply one dimension ``key = value`` to ``scen`` (TOML data of ``robot``'s scenario) in place
     (semantics: module docstring)."""
     head, _, rest = key.partition(".")
-    if head in ("ratio", "dist", "scale") and rest:
+    if (head in ("ratio", "dist", "scale") and rest) or key == "friction":
         _number(value, key)                         # a factor (or rate): never a bool, list or text
     if head == "ratio" and rest and robot.is_urdf:
         if rest not in robot.bodies():
@@ -244,6 +245,11 @@ def assign(scen: dict, key: str, value, scales: dict | None, robot: robot_mod.Ro
             d["freq"] = [[v * value for v in row] for row in d["freq"]]
         else:
             d["chirp"] = [value] * robot.n
+    elif key == "friction":
+        for leaf in ("Fc", "Fv"):
+            if leaf not in scen["plant"]:
+                raise CampaignError(f"{key}: the scenario's [plant] has no {leaf}")
+            _set_list_or_scalar(scen["plant"], leaf, value, key, factor=True)
     elif head == "scale" and rest:
         names = (scales or {}).get(rest)
         if names is None:

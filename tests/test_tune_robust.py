@@ -1,0 +1,103 @@
+"""Issue 25 items 2-3: the held-out verification after every tuning (its figures recomputed from an
+independent campaign of the same seed and draws), its failure (exit 2, the numbers, the gains not
+adopted), and metrics.json's time_saturated counting a torque clipped from t = 0."""
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ftsmc.runtime import cli, heldout, scenario
+
+pytest.importorskip("optuna")
+pytest.importorskip("pandas")
+
+
+@pytest.fixture(scope="module")
+def tuned(own_arm, tmp_path_factory):
+    """A copy of the own arm's folder with the proposed law tuned (8 trials, in process)."""
+    import shutil
+    folder = tmp_path_factory.mktemp("tuned") / "arm"
+    shutil.copytree(own_arm[0], folder)
+    assert cli.main(["tune", "--robot", str(folder), "--controller", "proposed", "--trials", "8", "--workers", "0"]) == 0
+    return folder
+
+
+def _independent_campaign(folder, path, seed, samples, horizon, c, cv):
+    """The held-out draws written by hand (SPEC §10 dimensions, in the order heldout.py documents)."""
+    bodies = scenario.load(robot=folder).robot.bodies()
+    lines = [f'name = "check"\nrobot = "{folder}"\ncontrollers = ["proposed"]\nseed = {seed}\nsamples = {samples}',
+             f"[set]\nhorizon = {horizon}", '[initial]\ndirection = "random"\nvelocity_direction = "random"', "[sample]"]
+    lines += [f'"ratio.{b}" = {{uniform = [0.7, 1.3]}}' for b in bodies]
+    lines += ['friction = {uniform = [0.7, 1.3]}', '"dist.amp" = {uniform = [0.5, 1.5]}',
+              '"dist.freq" = {uniform = [0.7, 1.3]}', f"c = {{uniform = [0.0, {c!r}]}}", f"cv = {{uniform = [0.0, {cv!r}]}}"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_heldout_figures_match_an_independent_campaign_of_the_same_seed(tuned, tmp_path):
+    rec = json.loads((tuned / "tuning" / "proposed.json").read_text())
+    h = rec["heldout"]
+    assert h["samples"] >= 50 and h["seed"] == heldout.SEED_OFFSET + 0 and h["passed"]
+    scen = scenario.load(robot=tuned)
+    assert {k: scen.gains[k] for k in rec["gains"]} == rec["gains"]          # the scenario took the gains
+    # the largest initial errors of the cases, from the reference's start (sines: offset + cos, w sin)
+    ref = scen.reference
+    qd0 = np.asarray(ref.offset) + np.asarray(ref.cos).sum(1)
+    dqd0 = (np.asarray(ref.freq) * np.asarray(ref.sin)).sum(1)
+    c = max(np.linalg.norm(np.subtract(k.q0, qd0)) for k in scen.cases)
+    cv = max(np.linalg.norm(np.subtract(k.dq0, dqd0)) for k in scen.cases)
+    f = _independent_campaign(tuned, tmp_path / "check.toml", h["seed"], h["samples"], h["horizon"], float(c), float(cv))
+    assert cli.main(["campaign", str(f), "--out", str(tmp_path / "out"), "--workers", "0"]) == 0
+    import pandas as pd
+    rows = pd.read_parquet(tmp_path / "out" / "runs.parquet")
+    n, lim = scen.n, np.asarray(scen.tau_max)
+    ts = rows[[f"settling_time.{j + 1}" for j in range(n)]].to_numpy()
+    settled = np.all(np.isfinite(ts), 1) & ~rows.diverged.to_numpy()
+    worst = np.where(settled, ts.max(1), np.inf)
+    peak = rows[[f"peak_tau.{j + 1}" for j in range(n)]].to_numpy() / lim
+    chat = (rows[[f"chattering_hp.{j + 1}" for j in range(n)]].to_numpy() / lim).max(1)
+    assert h["censored"] == int((~settled).sum())
+    srt = np.sort(worst)
+    median = srt[math.ceil(0.5 * len(srt)) - 1]                 # the smallest t with F(t) >= 1/2
+    assert h["median_settling"] == (median if np.isfinite(median) else f"> {h['horizon']:g}")
+    assert h["worst_settling"] == (srt[-1] if np.isfinite(srt[-1]) else f"> {h['horizon']:g}")
+    assert h["over_margin"] == int((peak.max(1) > 0.8).sum())
+    assert h["max_peak_share"] == pytest.approx(peak.max(), rel=1e-12)
+    assert h["chattering_median"] == pytest.approx(np.median(chat), rel=1e-12)
+    report = (tuned / "tuning" / "report.md").read_text()
+    assert "Held-out verification" in report and f"| proposed | {h['seed']} | {h['samples']} |" in report
+
+
+def test_a_failed_heldout_check_is_one_line_with_the_numbers_and_keeps_the_gains(own_arm, tmp_path, monkeypatch, capsys):
+    import shutil
+    folder = tmp_path / "arm"
+    shutil.copytree(own_arm[0], folder)
+    before = scenario.load(robot=folder).controller_values("ndo")
+    monkeypatch.setattr(heldout, "MAX_OVER_SHARE", -1.0)                 # every set "breaks" it
+    rc = cli.main(["tune", "--robot", str(folder), "--controller", "ndo", "--trials", "4", "--workers", "0"])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    rec = json.loads((folder / "tuning" / "ndo.json").read_text())
+    h = rec["heldout"]
+    assert h["passed"] is False
+    assert rc == 2 and "held-out check failed" in err, err
+    assert f"ndo: {h['over_margin']} of 50 held-out samples ({h['over_margin_share']:.0%}) peak over 80% of a limit " \
+           f"(max {h['max_peak_share']:.3g}), {h['censored']} censored" in err, err
+    assert scenario.load(robot=folder).controller_values("ndo") == before      # not adopted
+    assert "| ndo |" in (folder / "tuning" / "report.md").read_text()
+
+
+def test_time_saturated_counts_a_torque_clipped_from_t0(tmp_path):
+    out = tmp_path / "run"
+    assert cli.main(["simulate", "--no-figures", "--out", str(out), "--set", "limits.tau_max=[5.0, 5.0]",
+                     "--set", "horizon=0.2", "--set", "log_every=1"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    with open(out / "trajectory.csv") as f:
+        rows = list(csv.DictReader(f))
+    tau = np.array([[float(r["tau1"]), float(r["tau2"])] for r in rows])
+    assert np.any(np.abs(tau[0]) == 5.0)                                 # clipped at t = 0
+    dt = float(rows[1]["t"]) - float(rows[0]["t"])
+    for j in range(2):
+        assert m["time_saturated"][j] == pytest.approx(np.sum(np.abs(tau[:, j]) >= 5.0) * dt, rel=1e-6)
+    assert m["time_saturated"][0] > 0
