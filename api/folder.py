@@ -29,9 +29,11 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _check_budget(trials, workers) -> None:
+def _check_budget(trials, workers, robust=0) -> None:
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise FolderError(f"--trials must be an integer >= 1 (got {trials!r})")
+    if isinstance(robust, bool) or not isinstance(robust, int) or robust < 0:
+        raise FolderError(f"--robust must be an integer >= 0 (drawn plants per trial; got {robust!r})")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
         raise FolderError(f"--workers must be >= 0 (got {workers})")
 
@@ -95,14 +97,14 @@ def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int = DEFAULT_TRIALS, workers: int | None = None,
-        scheduler: str | None = None, say=print) -> Path:
+        scheduler: str | None = None, say=print, robust: int = 0) -> Path:
     """Make the robot folder ``folder`` from ``urdf`` (see the module docstring); returns it.
     ``overrides``: hand-set scenario values (TOML data) over the rules' (``limits.tau_max`` also
     stands for a URDF without efforts)."""
     from ftsmc.derive import cli as derive_cli
     from ftsmc.derive.robots import from_urdf
     from ftsmc.runtime import files, robot as robot_mod, scenario
-    _check_budget(trials, workers)
+    _check_budget(trials, workers, robust)
     folder = files.out_dir(folder, "DIR")
     overrides = dict(overrides or {})
     scenario.check_keys(overrides)
@@ -137,7 +139,7 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
         f"({time.perf_counter() - t0:.0f} s)")
     if tune:
-        tune_folder(folder, "all", trials, workers, scheduler, say=say)
+        tune_folder(folder, "all", trials, workers, scheduler, say=say, robust=robust)
     say(f"run it: ftsmc simulate --robot {folder} --case all --out {folder.name}-run; "
         f"ftsmc compare --robot {folder} --out {folder.name}-compare; "
         f"ftsmc export --robot {folder} --bake --out {folder.name}-fw")
@@ -189,8 +191,9 @@ def _record(folder: Path, cid: str) -> dict | None:
 
 
 def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
-                scheduler: str | None = None, seed: int = 0, say=print) -> list:
-    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario."""
+                scheduler: str | None = None, seed: int = 0, say=print, robust: int = 0) -> list:
+    """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario.
+    ``robust`` N > 0: every trial scored over the cases and N drawn plants (runtime.tune)."""
     from ftsmc.runtime import heldout, robot as robot_mod, scenario, tune
     folder = Path(folder)
     marker = read_marker(folder)
@@ -200,21 +203,23 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
     for cid in ids:
         if cid not in tune.SPACE:
             raise FolderError(f"--controller must be one of {', '.join(tune.SPACE)} or all (got {cid!r})")
-    _check_budget(trials, workers)
+    _check_budget(trials, workers, robust)
     tune.require_optuna()
-    owned = [f"{TUNING}/{c}.json" for c in ids] + [f"{TUNING}/heldout-{c}.toml" for c in ids]
+    owned = [f"{TUNING}/{c}.json" for c in ids] + [f"{TUNING}/heldout-{c}.toml" for c in ids] + \
+        ([f"{TUNING}/robust.toml"] if robust else [])
     for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + owned:
         _check_ours(folder, marker, rel)                 # before the long work
     robot = robot_mod.from_folder(folder)
     scen = scenario.load(robot=robot)
     outcomes, failed = [], []
-    ex = _executor(scen, workers, scheduler)
+    extra = _robust_plants(folder, marker, scen, robust, seed)
+    ex = _executor(scen, workers, scheduler, extra)
     with ex as evaluator:
         for cid in ids:
             t0 = time.perf_counter()
             try:
                 o = tune.run(scen, cid, folder / TUNING, trials, seed, evaluator,
-                             progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"))
+                             progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"), extra=extra)
             except tune.TuneError as e:
                 if controller != "all":
                     raise
@@ -247,6 +252,18 @@ def adopted(tuned: dict[str, dict]) -> dict[str, dict]:
     return {c: r for c, r in tuned.items() if r.get("heldout", {}).get("passed", True)}
 
 
+def _robust_plants(folder: Path, marker: dict, scen, robust: int, seed: int) -> tuple:
+    """Robust tuning's N drawn plants (one-case scenarios), from tuning/robust.toml (written here)."""
+    if not robust:
+        return ()
+    from ftsmc.runtime import heldout
+    from ftsmc.runtime.campaign import spec
+    rel = f"{TUNING}/robust.toml"
+    _own(folder, marker, rel, heldout.campaign_text(scen, "proposed", {}, seed, robust, robust=True).encode())
+    camp = spec.load(folder / rel)
+    return tuple(camp.scenario_for(k)[0] for k in range(robust))
+
+
 def _heldout(folder: Path, marker: dict, scen, o, seed: int, client) -> dict:
     """Write tuning/heldout-<cid>.toml (a campaign file) for the chosen gains and run it."""
     from ftsmc.runtime import heldout, tune
@@ -258,8 +275,8 @@ def _heldout(folder: Path, marker: dict, scen, o, seed: int, client) -> dict:
 class _executor:
     """The campaign executor's Dask cluster for the trials (``workers`` 0: in this process)."""
 
-    def __init__(self, scen, workers, scheduler):
-        self.scen, self.workers, self.scheduler = scen, workers, scheduler
+    def __init__(self, scen, workers, scheduler, extra=()):
+        self.scen, self.workers, self.scheduler, self.extra = scen, workers, scheduler, extra
         self.client = self.cluster = None
 
     def __enter__(self):
@@ -274,7 +291,7 @@ class _executor:
             import os
             self.cluster = execute.local_cluster(self.workers or os.cpu_count() or 1)
             self.client = distributed.Client(self.cluster)
-        return tune.dask_evaluator(self.scen, self.client)
+        return tune.dask_evaluator(self.scen, self.client, self.extra)
 
     def __exit__(self, *exc):
         if self.client is not None:
@@ -326,7 +343,8 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
         for label, c in (("start", r.get("start")), ("tuned", r["check"])):
             if c is None:
                 continue
-            cells = [f"{v:.3g}" for v in c["per_case"]] + ["-"] * (len(scen.cases) - len(c["per_case"]))
+            per = c["per_case"][:len(scen.cases)]                 # robust tuning: the drawn plants follow
+            cells = [f"{v:.3g}" for v in per] + ["-"] * (len(scen.cases) - len(per))
             L.append(f"| {cid} | {label} | " + " | ".join(cells) + f" | {c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} |")
     gains, n = bounds.scenario_gains(scen)
     d = bounds.design(gains, n)
@@ -371,6 +389,8 @@ def _tune_args(p) -> None:
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"trials per controller (default {DEFAULT_TRIALS})")
     p.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core; 0: in process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask cluster, e.g. tcp://host:8786")
+    p.add_argument("--robust", type=int, default=0, metavar="N",
+                   help="score every trial over the five cases and N drawn plants (worst case; default 0: the cases only)")
 
 
 def _lock(items) -> dict:
@@ -393,11 +413,11 @@ def _hand_set(args) -> dict:
 
 def _run_new(args) -> int:
     new(args.folder, args.urdf, args.name, args.tip, _lock(args.lock), _hand_set(args), not args.no_tune, args.trials,
-        args.workers, args.scheduler, say=lambda m: print(m, flush=True))
+        args.workers, args.scheduler, say=lambda m: print(m, flush=True), robust=args.robust)
     return 0
 
 
 def _run_tune(args) -> int:
     tune_folder(args.robot, args.controller, args.trials, args.workers, args.scheduler,
-                say=lambda m: print(m, file=sys.stderr, flush=True))
+                say=lambda m: print(m, file=sys.stderr, flush=True), robust=args.robust)
     return 0

@@ -64,11 +64,15 @@ def gain_paths(cid: str, gains: dict) -> dict:
     return {f"{table}.{k}": float(v) for k, v in sorted(gains.items())}
 
 
-def campaign_text(scen: Scenario, cid: str, gains: dict, seed: int, samples: int = SAMPLES, robot: str = "..") -> str:
-    """The held-out campaign file (``robot`` relative to the file: the robot folder)."""
-    camp = {"name": f"heldout-{cid}", "robot": robot, "controllers": [cid], "seed": SEED_OFFSET + seed,
-            "samples": samples, "chunk": 5}
-    lines = ["# Held-out verification of the tuned gains (runtime/heldout.py): a Monte-Carlo set the search never",
+def campaign_text(scen: Scenario, cid: str, gains: dict, seed: int, samples: int = SAMPLES, robot: str = "..",
+                  robust: bool = False) -> str:
+    """The held-out campaign file (``robot`` relative to the file: the robot folder); ``robust``:
+    the plants robust tuning scores its trials on, the same draws with the tuning's own seed."""
+    camp = {"name": "robust" if robust else f"heldout-{cid}", "robot": robot, "controllers": [cid],
+            "seed": seed if robust else SEED_OFFSET + seed, "samples": samples, "chunk": 5}
+    lines = ["# The plants robust tuning scored every trial on (runtime/tune.py), drawn as the held-out set",
+             "# (runtime/heldout.py) with the tuning's own seed."] if robust else [
+             "# Held-out verification of the tuned gains (runtime/heldout.py): a Monte-Carlo set the search never",
              "# saw. Rerun it with: ftsmc campaign <this file> --out DIR"]
     lines += [f"{k} = {_toml(v)}" for k, v in camp.items()]
     lines += ["", "[set]", f"horizon = {_toml(min(scen.horizon, HORIZON))}"]

@@ -9,11 +9,17 @@ were asked, so a study depends on its seed alone, not on how many workers evalua
 lives in a journal file (resumable: a rerun continues it). Trials run as closed loops on the
 campaign executor's Dask cluster (runtime.campaign.execute). The chosen point is the fastest of
 the feasible front, checked again over the full horizon.
+
+Robust tuning (``extra``: N one-case scenarios of drawn plants, runtime.heldout's draws with the
+tuning's own seed): each trial is scored over the five cases and the N plants; the objective is
+the worst case (the largest settling time over all of them), the torque margin holds on every one,
+and the chattering is a constraint too: at most :data:`CHATTER_FACTOR` times that of the start
+gains over the same set.
 """
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +34,7 @@ TORQUE_MARGIN = 0.8          # peak |tau_i| <= TORQUE_MARGIN tau_max,i
 TRIAL_HORIZON = 5.0          # s: trials run this long (settling ~1 s); the chosen point is checked over the full horizon
 BATCH = 8                    # trials asked at once (fixed: the study must not depend on the workers)
 OBSERVER = ("k1", "k2", "k4", "k5")      # scaled together by "k_obs" (the FTDO's ratios are kept)
+CHATTER_FACTOR = 2.0         # robust tuning: chattering <= this x the start gains' over the same set
 
 # Searched parameters per controller: name -> (low, high); log-uniform. Every gain acts on the
 # commanded acceleration u (tau = N0 u + ...), so the ranges do not depend on the robot's size.
@@ -82,11 +89,14 @@ def with_gains(scen: Scenario, cid: str, gains: dict) -> Scenario:
     return parse(raw, scen.robot)
 
 
-def evaluate(scen: Scenario, cid: str, gains: dict, horizon: float | None = None) -> dict:
-    """The closed loops of one trial: objectives and constraints (see the module docstring). Stops
-    at the first case that diverges or does not settle (the trial is infeasible either way)."""
+def evaluate(scen: Scenario, cid: str, gains: dict, horizon: float | None = None, extra: tuple = ()) -> dict:
+    """The closed loops of one trial: objectives and constraints (see the module docstring), over
+    the scenario's cases then the one case of each scenario of ``extra`` (robust tuning). Stops at
+    the first run that diverges or does not settle (the trial is infeasible either way)."""
     s = with_gains(scen, cid, gains)
     s = s.replace(log_every=1, horizon=horizon or s.horizon)
+    runs = [(s, case) for case in range(1, len(s.cases) + 1)]
+    runs += [(with_gains(x, cid, gains).replace(log_every=1, horizon=s.horizon), 1) for x in extra]
     try:
         check_conditions(s.robot.function(f"{cid}_step"), s.controller_values(cid))
         conditions = 0.0
@@ -96,23 +106,23 @@ def evaluate(scen: Scenario, cid: str, gains: dict, horizon: float | None = None
     out = {"settling": 0.0, "chatter": 0.0, "peak_ratio": 0.0, "unsettled": 0, "conditions": conditions,
            "cases": 0, "per_case": []}
     if conditions > 0:
-        out.update(settling=2 * s.horizon, unsettled=len(s.cases))
+        out.update(settling=2 * s.horizon, unsettled=len(runs))
         return out
-    for case in range(1, len(s.cases) + 1):
+    for k, (si, case) in enumerate(runs, 1):
         try:
-            traj = simulate(s, cid, case)
+            traj = simulate(si, cid, case)
         except SimulationError:
-            out.update(settling=2 * s.horizon, unsettled=len(s.cases) - case + 1, diverged=True)
+            out.update(settling=2 * s.horizon, unsettled=len(runs) - k + 1, diverged=True)
             return out
-        m = metrics.compute(traj, s.settle_tol, controller_gains(s, cid), lim)
-        out["cases"] = case
+        m = metrics.compute(traj, s.settle_tol, controller_gains(si, cid), lim)
+        out["cases"] = k
         peak = np.asarray(m["peak_tau"], float)
         finite = np.isfinite(lim)
         out["peak_ratio"] = max(out["peak_ratio"], float(np.max(peak[finite] / (TORQUE_MARGIN * lim[finite]), initial=0.0)))
         scale = np.where(finite, lim, np.maximum(peak, 1e-9))
         out["chatter"] = max(out["chatter"], float(np.max(np.asarray(m["chattering_hp"], float) / scale)))
         if None in m["settling_time"]:
-            out.update(settling=2 * s.horizon, unsettled=len(s.cases) - case + 1)
+            out.update(settling=2 * s.horizon, unsettled=len(runs) - k + 1)
             return out
         out["settling"] = max(out["settling"], max(m["settling_time"]))
         out["per_case"].append(max(m["settling_time"]))
@@ -123,8 +133,12 @@ CONSTRAINTS = ("gain_conditions", "torque_margin", "unsettled_cases")
 
 
 def constraints(result: dict) -> list[float]:
-    """Optuna constraints, in CONSTRAINTS order (feasible when every value is <= 0)."""
-    return [result["conditions"], result["peak_ratio"] - 1.0, float(result["unsettled"])]
+    """Optuna constraints, in CONSTRAINTS order (feasible when every value is <= 0); robust
+    tuning adds the chattering's (``chatter_limit`` in the result)."""
+    out = [result["conditions"], result["peak_ratio"] - 1.0, float(result["unsettled"])]
+    if "chatter_limit" in result:
+        out.append(result["chatter"] / result["chatter_limit"] - 1.0)
+    return out
 
 
 def feasible(result: dict) -> bool:
@@ -143,6 +157,7 @@ class Outcome:
     feasible_trials: int
     front: list
     start: dict          # the scenario's own gains (the first trial) checked over the full horizon
+    robust: dict = field(default_factory=dict)     # robust tuning: what each trial was scored over
 
     def comment(self) -> str:
         r = self.check
@@ -179,11 +194,13 @@ def starts(scen: Scenario, cid: str, space: dict) -> list[dict]:
 
 
 def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0, evaluator=None,
-        progress=None) -> Outcome:
+        progress=None, extra: tuple = ()) -> Outcome:
     """Tune ``cid`` on ``scen``: a study of ``trials`` trials in ``folder/<cid>.journal`` (a rerun
     continues it up to ``trials``), each over min(horizon, TRIAL_HORIZON), then the fastest feasible
     point of the front, checked over the full horizon. ``evaluator(list of (cid, gains, horizon))
-    -> list of results`` runs a batch (default: in this process)."""
+    -> list of results`` runs a batch (default: in this process; with ``extra``, the evaluator
+    must score over the same drawn plants). ``extra``: robust tuning (module docstring), a study of
+    its own (``<cid>-robust<N>.journal``)."""
     optuna = require_optuna()
     if cid not in SPACE:
         raise TuneError(f"--controller must be one of {', '.join(SPACE)} or all (got {cid!r})")
@@ -191,21 +208,25 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
         raise TuneError(f"--trials must be an integer >= 1 (got {trials!r})")
     space = SPACE[cid]
     folder.mkdir(parents=True, exist_ok=True)
-    study = _study(optuna, folder / f"{cid}.journal", cid, seed)
+    name = f"{cid}-robust{len(extra)}" if extra else cid
+    study = _study(optuna, folder / f"{name}.journal", cid, seed)
     for t in study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.RUNNING]):
         study.tell(t.number, state=optuna.trial.TrialState.FAIL)          # killed mid-trial: asked again
     done = lambda: len(study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]))   # noqa: E731
     if not study.trials:
         for p in starts(scen, cid, space):
             study.enqueue_trial(p)
-    evaluator = evaluator or (lambda batch: [evaluate(scen, *job) for job in batch])
+    evaluator = evaluator or (lambda batch: [evaluate(scen, *job, extra=extra) for job in batch])
     horizon = min(scen.horizon, TRIAL_HORIZON)
+    limit = _chatter_limit(evaluate(scen, cid, {}, horizon, extra)) if extra else None
     while done() < trials:
         asked = [study.ask() for _ in range(min(BATCH, trials - done()))]
         params = [_suggest(t, space) for t in asked]
         results = evaluator([(cid, gains_of(scen, cid, p), horizon) for p in params])
         for t, r in zip(asked, results):                                  # in the order asked
-            for name, value in zip(CONSTRAINTS, constraints(r)):
+            if limit is not None:
+                r["chatter_limit"] = limit
+            for name, value in zip(CONSTRAINTS + ("chattering",), constraints(r)):
                 t.set_constraint(name, value)
             t.set_user_attr("result", r)
             study.tell(t, [r["settling"], r["chatter"]])
@@ -215,25 +236,37 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
     ok = sorted((t for t in complete if feasible(t.user_attrs["result"])), key=lambda t: t.values[0])
     front = [{"settling": t.values[0], "chatter": t.values[1], "feasible": feasible(t.user_attrs["result"]),
               "params": t.params} for t in complete]
-    start = evaluate(scen, cid, {})
+    start = evaluate(scen, cid, {}, None, extra)
     for t in ok:                                   # the fastest feasible point that holds over the horizon
         gains = gains_of(scen, cid, t.params)
-        check = evaluate(scen, cid, gains)
+        check = evaluate(scen, cid, gains, None, extra)
+        if extra:
+            check["chatter_limit"] = _chatter_limit(start)
         if feasible(check):
-            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front, start)
+            robust = {"plants": len(extra), "objective": "worst case: the largest settling time over the cases and "
+                      "the drawn plants", "chatter_factor": CHATTER_FACTOR, "chatter_limit": check["chatter_limit"],
+                      "pruning": "none"} if extra else {}
+            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front, start, robust)
     best = min(complete, key=lambda t: (t.user_attrs["result"]["unsettled"], t.values[0]))
-    raise TuneError(f"tune {cid}: none of {len(complete)} trials settles every case within "
+    robust = f" and {len(extra)} drawn plants, chattering <= {CHATTER_FACTOR:g} x the start gains'" if extra else ""
+    raise TuneError(f"tune {cid}: none of {len(complete)} trials settles every case{robust} within "
                     f"{TORQUE_MARGIN:.0%} of the torque limits (best: {best.user_attrs['result']['unsettled']} "
                     f"case(s) unsettled, peak {best.user_attrs['result']['peak_ratio'] * TORQUE_MARGIN:.0%} of a "
                     "limit); raise --trials, or the limits (limits.tau_max)")
 
 
-def dask_evaluator(scen: Scenario, client):
+def _chatter_limit(start: dict) -> float:
+    """Robust tuning's chattering bound: CHATTER_FACTOR x the start gains' (inf when they measured none)."""
+    return CHATTER_FACTOR * start["chatter"] if start["chatter"] > 0 else float("inf")
+
+
+def dask_evaluator(scen: Scenario, client, extra: tuple = ()):
     """A batch evaluator on a Dask client: one task per trial, results in the order given."""
     shared = client.scatter(scen, broadcast=True)
+    shared_extra = client.scatter(extra, broadcast=True) if extra else ()
 
     def evaluator(batch):
-        futures = [client.submit(evaluate, shared, c, g, hz, pure=False) for c, g, hz in batch]
+        futures = [client.submit(evaluate, shared, c, g, hz, shared_extra, pure=False) for c, g, hz in batch]
         return client.gather(futures)
     return evaluator
 
@@ -272,7 +305,8 @@ def front_figure(outcomes: list[Outcome], path: Path) -> None:
 def record(o: Outcome) -> dict:
     """The JSON record of one controller's tuning."""
     return {"controller": o.controller, "gains": o.gains, "trial": o.result, "check": o.check,
-            "trials": o.trials, "feasible_trials": o.feasible_trials, "start": o.start}
+            "trials": o.trials, "feasible_trials": o.feasible_trials, "start": o.start,
+            **({"robust": o.robust} if o.robust else {})}
 
 
 def load_record(folder: Path, cid: str) -> dict | None:

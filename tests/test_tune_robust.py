@@ -101,3 +101,41 @@ def test_time_saturated_counts_a_torque_clipped_from_t0(tmp_path):
     for j in range(2):
         assert m["time_saturated"][j] == pytest.approx(np.sum(np.abs(tau[:, j]) >= 5.0) * dt, rel=1e-6)
     assert m["time_saturated"][0] > 0
+
+
+def test_robust_tuning_scores_the_worst_case_over_the_cases_and_the_drawn_plants(own_arm, tmp_path):
+    """tune --robust 3: the chosen gains' check is the worst over the five cases and the 3 plants of
+    tuning/robust.toml, recomputed here by simulate and by ftsmc campaign of that file; its
+    chattering within 2 x the start gains', its margin on every one."""
+    import shutil
+    import pandas as pd
+    from ftsmc.runtime import metrics, simulate, tune
+    folder = tmp_path / "arm"
+    shutil.copytree(own_arm[0], folder)
+    assert cli.main(["tune", "--robot", str(folder), "--controller", "proposed", "--trials", "4", "--workers", "0",
+                     "--robust", "3"]) == 0
+    rec = json.loads((folder / "tuning" / "proposed.json").read_text())
+    chk, rob = rec["check"], rec["robust"]
+    assert rob["plants"] == 3 and rob["objective"].startswith("worst case") and chk["cases"] == 5 + 3
+    assert chk["chatter"] <= tune.CHATTER_FACTOR * rec["start"]["chatter"] and chk["peak_ratio"] <= 1.0
+    sets = [f"gains.{k}={v!r}" for k, v in rec["gains"].items()]
+    scen = scenario.load(robot=folder).replace(log_every=1)
+    lim = np.asarray(scen.tau_max)
+    settle, peak = [], []
+    for case in range(1, 6):
+        m = metrics.compute(simulate.simulate(scen, "proposed", case), scen.settle_tol, None, lim)
+        settle.append(max(m["settling_time"]))
+        peak.append(max(np.asarray(m["peak_tau"]) / (0.8 * lim)))
+    out = tmp_path / "plants"
+    args = ["campaign", str(folder / "tuning" / "robust.toml"), "--out", str(out), "--workers", "0",
+            "--set", f"horizon={scen.horizon}"]
+    for s_ in sets:
+        args += ["--set", s_]
+    assert cli.main(args) == 0
+    rows = pd.read_parquet(out / "runs.parquet")
+    n = scen.n
+    settle += list(rows[[f"settling_time.{j + 1}" for j in range(n)]].to_numpy().max(1))
+    peak += list((rows[[f"peak_tau.{j + 1}" for j in range(n)]].to_numpy() / (0.8 * lim)).max(1))
+    assert chk["settling"] == pytest.approx(max(settle), rel=1e-12)
+    assert chk["peak_ratio"] == pytest.approx(max(peak), rel=1e-12)
+    assert max(settle[5:]) > 0                                             # the plants were run, not skipped
