@@ -3,7 +3,9 @@
 ``ftsmc new DIR --urdf FILE`` derives the model with every controller into DIR (derive-all's
 layout: ``manifest.json`` and ``<name>/`` with the C, ``.casadi`` and the URDF copy), writes
 ``DIR/scenario.toml`` by SPEC §11's rules (runtime.scenario_rules), tunes every controller of SPEC
-§6 with the same budget (runtime.tune) and reports. ``ftsmc tune --robot DIR`` tunes again. The
+§6 with the same budget (runtime.tune; ``--robust N``: over N drawn plants too), checks each tuning
+on a held-out Monte-Carlo set (runtime.heldout) and reports. ``ftsmc tune --robot DIR`` tunes again. A
+hand-set file reference ([reference] samples / waypoints) is copied into DIR, pinned by its sha256. The
 folder's marker ``.ftsmc-robot`` records how it was made and which files ftsmc wrote: nothing else
 in DIR is ever removed or overwritten. The shipped UR5 and Panda scenarios are made by the same code.
 """
