@@ -31,10 +31,13 @@ class Arm:
         from ftsmc.runtime import experiments
         return experiments.comparison(self.scenario(overrides=overrides), progress, plant)
 
-    def tune(self, controller: str = "all", trials: int | None = None, workers: int | None = 0, say=print):
-        """Choose gains by closed loops (``ftsmc tune``; a folder made by :func:`new`)."""
+    def tune(self, controller: str = "all", trials: int | None = None, workers: int | None = 0, say=print,
+             robust: int = 0):
+        """Choose gains by closed loops (``ftsmc tune``; a folder made by :func:`new`); ``robust`` N:
+        over N drawn plants too. A failed held-out check raises (the gains are not adopted)."""
         from . import folder
-        return folder.tune_folder(self.robot.root, controller, trials or folder.DEFAULT_TRIALS, workers, say=say)
+        return folder.tune_folder(self.robot.root, controller, trials or folder.DEFAULT_TRIALS, workers, say=say,
+                                  robust=robust)
 
     def export(self, out, controller: str = "proposed", precision: str = "float", bake: bool = False,
                overrides=(), force: bool = False) -> Path:
@@ -51,9 +54,9 @@ def load(robot=None) -> Arm:
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int | None = None, workers: int | None = None,
-        say=print) -> Arm:
+        say=print, robust: int = 0) -> Arm:
     """Make a robot folder from a URDF (``ftsmc new``): model, scenario, tuned gains; the robot."""
     from . import folder as folder_mod
     path = folder_mod.new(folder, urdf, name, tip, lock, overrides, tune, trials or folder_mod.DEFAULT_TRIALS,
-                          workers, say=say)
+                          workers, say=say, robust=robust)
     return Arm(path)
