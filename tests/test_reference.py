@@ -237,3 +237,20 @@ def test_a_robot_folder_keeps_the_file_pinned_and_every_command_follows_it(own_a
     rc = cli.main(["new", str(folder), "--urdf", str(tmp_path / "own.urdf"), "--no-tune"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "the copy of the reference was edited" in err, err
+
+
+def test_a_campaign_and_the_export_example_start_from_the_file_reference(tmp_path):
+    from ftsmc.runtime import export
+    from ftsmc.runtime.campaign import spec
+    _samples_arm2pm(tmp_path)
+    (tmp_path / "c.toml").write_text('name = "c"\nscenario = "s.toml"\nseed = 1\nsamples = 1\n'
+                                     '[initial]\nc = 0.1\ncv = 0.2\ndirection = [1.0, 0.0]\n')
+    scen, _ = spec.load(tmp_path / "c.toml").scenario_for(0)
+    q, dq, ddq = (x[0] for x in _truth(np.array([0.0])))
+    np.testing.assert_allclose(scen.cases[0].q0, q + [0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(scen.cases[0].dq0, dq + [0.2, 0.0], atol=1e-6)        # the spline's q'(0)
+    ex = export.example_values(scen, "double")
+    got = [np.array([float(v.rstrip("f")) for v in ex[k].split(", ")]) for k in ("EXAMPLE_QD", "EXAMPLE_DQD", "EXAMPLE_DDQD")]
+    for g, w in zip(got, scen.reference.start()):
+        np.testing.assert_allclose(g, w, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(got[0], q, atol=1e-15)
