@@ -221,7 +221,8 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
             t0 = time.perf_counter()
             try:
                 o = tune.run(scen, cid, folder / TUNING, trials, seed, evaluator,
-                             progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"), extra=extra)
+                             progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"), extra=extra,
+                             hand=_hand_gains(marker, cid) if robust else None)
             except tune.TuneError as e:
                 if controller != "all":
                     raise
@@ -252,6 +253,13 @@ def adopted(tuned: dict[str, dict]) -> dict[str, dict]:
     """The tuning records whose gains the scenario takes: those that passed the held-out check
     (a record made before the check existed has none)."""
     return {c: r for c, r in tuned.items() if r.get("heldout", {}).get("passed", True)}
+
+
+def _hand_gains(marker: dict, cid: str) -> dict:
+    """The folder's hand-set gains of ``cid`` (robust tuning starts from them too)."""
+    over = marker.get("overrides") or {}
+    table = over.get("gains", {}) if cid == "proposed" else over.get("controllers", {}).get(cid, {})
+    return {k: float(v) for k, v in table.items()}
 
 
 def _robust_plants(folder: Path, marker: dict, scen, robust: int, seed: int) -> tuple:

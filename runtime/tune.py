@@ -184,23 +184,27 @@ BOLD = {"proposed": {"kap1": 2.5, "rho": 10.0}, "ftdo": {"kap1": 2.5, "k3": 3.3}
         "ndo": {"kap1": 2.5, "L": 3.0}, "nftsmc": {"kw": 1.7}, "ftntsmc": {"kap1": 2.5, "kw": 1.7}, "ntsmc": {"kw": 1.7}}
 
 
-def starts(scen: Scenario, cid: str, space: dict) -> list[dict]:
+def starts(scen: Scenario, cid: str, space: dict, hand: dict | None = None) -> list[dict]:
     """The first trials: the scenario's current gains, and the same with :data:`BOLD`'s factors
-    (clipped into the space)."""
+    (clipped into the space); with ``hand`` (gains by name), those too, third."""
     v = scen.controller_values(cid)
     now = {k: v["rho0"] if k == "rho" else (1.0 if k == "k_obs" else v[k]) for k in space}
     bold = {k: x * BOLD[cid].get(k, 1.0) for k, x in now.items()}
-    return [{k: float(min(max(x, space[k][0]), space[k][1])) for k, x in p.items()} for p in (now, bold)]
+    points = [now, bold]
+    if hand:
+        h = {**v, **hand}
+        points.append({k: h["rho0"] if k == "rho" else (h["k1"] / v["k1"] if k == "k_obs" else h[k]) for k in space})
+    return [{k: float(min(max(x, space[k][0]), space[k][1])) for k, x in p.items()} for p in points]
 
 
 def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0, evaluator=None,
-        progress=None, extra: tuple = ()) -> Outcome:
+        progress=None, extra: tuple = (), hand: dict | None = None) -> Outcome:
     """Tune ``cid`` on ``scen``: a study of ``trials`` trials in ``folder/<cid>.journal`` (a rerun
     continues it up to ``trials``), each over min(horizon, TRIAL_HORIZON), then the fastest feasible
     point of the front, checked over the full horizon. ``evaluator(list of (cid, gains, horizon))
     -> list of results`` runs a batch (default: in this process; with ``extra``, the evaluator
     must score over the same drawn plants). ``extra``: robust tuning (module docstring), a study of
-    its own (``<cid>-robust<N>.journal``)."""
+    its own (``<cid>-robust<N>.journal``). ``hand``: hand-set gains, a third start point."""
     optuna = require_optuna()
     if cid not in SPACE:
         raise TuneError(f"--controller must be one of {', '.join(SPACE)} or all (got {cid!r})")
@@ -214,7 +218,7 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
         study.tell(t.number, state=optuna.trial.TrialState.FAIL)          # killed mid-trial: asked again
     done = lambda: len(study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]))   # noqa: E731
     if not study.trials:
-        for p in starts(scen, cid, space):
+        for p in starts(scen, cid, space, hand):
             study.enqueue_trial(p)
     evaluator = evaluator or (lambda batch: [evaluate(scen, *job, extra=extra) for job in batch])
     horizon = min(scen.horizon, TRIAL_HORIZON)
