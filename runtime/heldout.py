@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .problem import reference_start
-from .scenario import Scenario
+from .scenario import Scenario, parse_value
 
 SAMPLES = 50                  # at least this many held-out samples
 SEED_OFFSET = 1_000_000       # held-out seed = SEED_OFFSET + the tuning's seed
@@ -65,9 +65,11 @@ def gain_paths(cid: str, gains: dict) -> dict:
 
 
 def campaign_text(scen: Scenario, cid: str, gains: dict, seed: int, samples: int = SAMPLES, robot: str = "..",
-                  robust: bool = False) -> str:
+                  robust: bool = False, sets=()) -> str:
     """The held-out campaign file (``robot`` relative to the file: the robot folder); ``robust``:
-    the plants robust tuning scores its trials on, the same draws with the tuning's own seed."""
+    the plants robust tuning scores its trials on, the same draws with the tuning's own seed;
+    ``sets``: ``key=value`` scenario changes the tuning ran with (``ftsmc tune --set``: the drive's
+    sensing), into [set] so that every sample runs with them too."""
     camp = {"name": "robust" if robust else f"heldout-{cid}", "robot": robot, "controllers": [cid],
             "seed": seed if robust else SEED_OFFSET + seed, "samples": samples, "chunk": 5}
     lines = ["# The plants robust tuning scored every trial on (runtime/tune.py), drawn as the held-out set",
@@ -77,12 +79,17 @@ def campaign_text(scen: Scenario, cid: str, gains: dict, seed: int, samples: int
     lines += [f"{k} = {_toml(v)}" for k, v in camp.items()]
     lines += ["", "[set]", f"horizon = {_toml(min(scen.horizon, HORIZON))}"]
     lines += [f'"{k}" = {_toml(v)}' for k, v in gain_paths(cid, gains).items()]
+    for item in sets:
+        key, _, value = item.partition("=")
+        lines.append(f"{_toml(key.strip())} = {_toml(parse_value(value.strip()))}")
     lines += ["", "[initial]", 'direction = "random"', 'velocity_direction = "random"', "", "[sample]"]
     lines += [f'"{k}" = {{{next(iter(v))} = {_toml(next(iter(v.values())))}}}' for k, v in draws(scen).items()]
     return "\n".join(lines) + "\n"
 
 
 def _toml(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list):

@@ -173,6 +173,35 @@ def _study(optuna, path: Path, cid: str, seed: int):
                                directions=["minimize", "minimize"])
 
 
+def _open_study(optuna, path: Path, cid: str, seed: int, space: dict):
+    """The study of ``path``, trials killed mid-run failed (asked again); a journal Optuna cannot
+    read (garbage, truncated, another study's) is one line naming it."""
+    bad = lambda why: TuneError(f"{path}: not a readable tuning journal of {cid} ({why}); remove it to "  # noqa: E731
+                                "tune this controller afresh")
+    if path.is_file():
+        try:
+            lines = path.read_bytes().split(b"\n")
+            for line in lines[:-1]:
+                json.loads(line)
+        except ValueError as e:                          # JSON and UnicodeDecodeError
+            raise bad(type(e).__name__) from None
+        if lines[-1]:
+            raise bad("its last line is cut short: a tune killed while writing it")
+    try:
+        study = _study(optuna, path, cid, seed)
+        trials = study.get_trials(deepcopy=False)
+        for t in trials:
+            if t.state == optuna.trial.TrialState.RUNNING:
+                study.tell(t.number, state=optuna.trial.TrialState.FAIL)    # killed mid-trial: asked again
+            elif t.state == optuna.trial.TrialState.COMPLETE:
+                assert set(t.params) == set(space) and isinstance(t.user_attrs.get("result"), dict)
+    except Exception as e:                              # optuna raises many kinds on a bad journal
+        if isinstance(e, (KeyboardInterrupt, MemoryError)):
+            raise
+        raise bad(type(e).__name__) from None
+    return study
+
+
 def _suggest(trial, space: dict) -> dict:
     return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
 
@@ -213,9 +242,7 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
     space = SPACE[cid]
     folder.mkdir(parents=True, exist_ok=True)
     name = f"{cid}-robust{len(extra)}" if extra else cid
-    study = _study(optuna, folder / f"{name}.journal", cid, seed)
-    for t in study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.RUNNING]):
-        study.tell(t.number, state=optuna.trial.TrialState.FAIL)          # killed mid-trial: asked again
+    study = _open_study(optuna, folder / f"{name}.journal", cid, seed, space)
     done = lambda: len(study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]))   # noqa: E731
     if not study.trials:
         for p in starts(scen, cid, space, hand):

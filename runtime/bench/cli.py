@@ -83,6 +83,8 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
         res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
         rob = bench_robots(modes, pinocchio, work, robots)
         res.update(bench_derivatives(modes, pinocchio, work, robots), growth=bench_growth(modes, pinocchio, work))
+    from .operations import bench_operations          # lazily: `python -m` of that module imports this one
+    res["ops"] = bench_operations(robots)
     res["fd_ns"].update(rob["fd_ns"])
     res["derive_s"].update(rob["derive_s"])
     res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]
