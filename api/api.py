@@ -75,9 +75,10 @@ class Arm:
         return experiments.comparison(self.scenario(overrides=overrides), progress, plant)
 
     def tune(self, controller: str = "all", trials: int | None = None, workers: int | None = 0, say=print,
-             robust: int = 0):
+             robust: int = 0, heldout_horizon: float | None = None):
         """Choose gains by closed loops (``ftsmc tune``; a folder made by :func:`new`); ``robust`` N:
-        over N drawn plants too. A failed held-out check raises (the gains are not adopted)."""
+        over N drawn plants too; ``heldout_horizon``: the held-out check's run length, s (default the
+        scenario's, at most 6 s). A failed held-out check raises (the gains are not adopted)."""
         from . import folder
         _text("controller", controller)
         _int("trials", trials, optional=True)
@@ -86,7 +87,7 @@ class Arm:
         _int("robust", robust)
         folder.check_not_shipped(self.robot)
         return folder.tune_folder(self.robot.root, controller, folder.DEFAULT_TRIALS if trials is None else trials,
-                                  workers, say=say, robust=robust)
+                                  workers, say=say, robust=robust, heldout_horizon=heldout_horizon)
 
     def export(self, out, controller: str = "proposed", precision: str = "float", bake: bool = False,
                overrides=(), force: bool = False) -> Path:
@@ -108,10 +109,10 @@ def load(robot=None) -> Arm:
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int | None = None, workers: int | None = None,
-        say=print, robust: int = 0) -> Arm:
+        say=print, robust: int = 0, heldout_horizon: float | None = None) -> Arm:
     """Make a robot folder from a URDF (``ftsmc new``): model, scenario, tuned gains; the robot.
     ``lock``: {joint: value}; ``overrides``: hand-set scenario values as TOML data (a dict);
-    ``robust`` N: tune over N drawn plants too."""
+    ``robust`` N: tune over N drawn plants too; ``heldout_horizon``: as :meth:`Arm.tune`."""
     from . import folder as folder_mod
     _path("folder", folder)
     _path("urdf", urdf)
@@ -128,5 +129,6 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     _type("say", say, callable(say), "a function of one message")
     _int("robust", robust)
     path = folder_mod.new(folder, urdf, name, tip, lock, overrides, tune,
-                          folder_mod.DEFAULT_TRIALS if trials is None else trials, workers, say=say, robust=robust)
+                          folder_mod.DEFAULT_TRIALS if trials is None else trials, workers, say=say, robust=robust,
+                          heldout_horizon=heldout_horizon)
     return Arm(path)

@@ -155,7 +155,7 @@ def _journals(folder: Path, marker: dict) -> set[str]:
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int = DEFAULT_TRIALS, workers: int | None = None,
-        scheduler: str | None = None, say=print, robust: int = 0) -> Path:
+        scheduler: str | None = None, say=print, robust: int = 0, heldout_horizon: float | None = None) -> Path:
     """Make the robot folder ``folder`` from ``urdf`` (see the module docstring); returns it.
     ``overrides``: hand-set scenario values (TOML data) over the rules' (``limits.tau_max`` also
     stands for a URDF without efforts). The folder is written whole (staged beside it, then
@@ -217,7 +217,7 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
         f"({time.perf_counter() - t0:.0f} s)")
     if tune:
-        tune_folder(folder, "all", trials, workers, scheduler, say=say, robust=robust)
+        tune_folder(folder, "all", trials, workers, scheduler, say=say, robust=robust, heldout_horizon=heldout_horizon)
     say(f"run it: ftsmc simulate --robot {folder} --case all --out {folder.name}-run; "
         f"ftsmc compare --robot {folder} --out {folder.name}-compare; "
         f"ftsmc export --robot {folder} --bake --out {folder.name}-fw")
@@ -327,14 +327,16 @@ WORLD_KEYS = ("sensing.", "actuator.", "plant.substeps")    # what ftsmc tune --
 
 
 def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
-                scheduler: str | None = None, seed: int = 0, say=print, overrides=(), robust: int = 0) -> list:
+                scheduler: str | None = None, seed: int = 0, say=print, overrides=(), robust: int = 0,
+                heldout_horizon: float | None = None) -> list:
     """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario,
     each file recorded in the marker as it is written; the folder is locked meanwhile.
     ``overrides``: ``sensing.*``, ``actuator.*``, ``plant.substeps`` (SPEC §13) for the closed loops
     of the tuning, its robust plants and its held-out check (not written into the scenario; each
     record says which sensing it assumed). ``robust`` N > 0: every trial scored over the cases and
     N drawn plants (runtime.tune). After each controller, the held-out check (runtime.heldout):
-    gains that fail it are recorded but not adopted, and the call fails once all are done."""
+    gains that fail it are recorded but not adopted, and the call fails once all are done;
+    ``heldout_horizon``: its runs' length, s (default: the scenario's horizon, at most heldout.HORIZON)."""
     from ftsmc.runtime import files, heldout, robot as robot_mod, scenario, tune
     folder = Path(folder)
     marker = read_marker(folder)
@@ -362,6 +364,7 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
         tuned_records(folder, marker)
         robot = robot_mod.from_folder(folder)
         scen = scenario.load(robot=robot, overrides=overrides)
+        _check_heldout_horizon(heldout_horizon, scen)
         marker["journals"] = sorted(set(marker.get("journals", [])) | journals)
         _write_marker(folder, marker)
         outcomes, failed = [], []
@@ -380,7 +383,7 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
                     say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
                     continue
                 say(f"tune {cid}: {o.comment()}; held-out check ...")
-                held = _heldout(folder, marker, scen, o, seed, ex.client, overrides)
+                held = _heldout(folder, marker, scen, o, seed, ex.client, overrides, heldout_horizon)
                 rec = {**tune.record(o), "heldout": held, "comment": f"{o.comment()}; {heldout.describe(held)}",
                        "seconds": round(time.perf_counter() - t0, 1), "sensing": scen.world.describe()}
                 _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
@@ -427,12 +430,21 @@ def _robust_plants(folder: Path, marker: dict, scen, robust: int, seed: int, set
     return tuple(camp.scenario_for(k)[0] for k in range(robust))
 
 
-def _heldout(folder: Path, marker: dict, scen, o, seed: int, client, sets=()) -> dict:
+def _check_heldout_horizon(value, scen) -> None:
+    import math
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                              or not 0 < value <= scen.horizon):
+        raise FolderError(f"--heldout-horizon must be a number of seconds in (0, {scen.horizon:g}] (the scenario's "
+                          f"horizon; got {value!r})")
+
+
+def _heldout(folder: Path, marker: dict, scen, o, seed: int, client, sets=(), horizon=None) -> dict:
     """Write tuning/heldout-<cid>.toml (a campaign file) for the chosen gains (and tune --set's
     sensing) and run it."""
     from ftsmc.runtime import heldout, tune
     rel = f"{TUNING}/heldout-{o.controller}.toml"
-    _own(folder, marker, rel, heldout.campaign_text(scen, o.controller, o.gains, seed, sets=sets).encode())
+    _own(folder, marker, rel, heldout.campaign_text(scen, o.controller, o.gains, seed, sets=sets,
+                                                        horizon=horizon).encode())
     return heldout.run(folder / rel, o.controller, scen.tau_max, tune.TORQUE_MARGIN, client)
 
 
@@ -563,6 +575,8 @@ def _tune_args(p) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask cluster, e.g. tcp://host:8786")
     p.add_argument("--robust", type=int, default=0, metavar="N",
                    help="score every trial over the five cases and N drawn plants (worst case; default 0: the cases only)")
+    p.add_argument("--heldout-horizon", type=float, default=None, metavar="S",
+                   help="length of the held-out check's runs, s (default: the scenario's horizon, at most 6 s)")
 
 
 def _lock(items) -> dict:
@@ -588,11 +602,13 @@ def _hand_set(args) -> dict:
 
 def _run_new(args) -> int:
     new(args.folder, args.urdf, args.name, args.tip, _lock(args.lock), _hand_set(args), not args.no_tune, args.trials,
-        args.workers, args.scheduler, say=lambda m: print(m, flush=True), robust=args.robust)
+        args.workers, args.scheduler, say=lambda m: print(m, flush=True), robust=args.robust,
+        heldout_horizon=args.heldout_horizon)
     return 0
 
 
 def _run_tune(args) -> int:
     tune_folder(args.robot, args.controller, args.trials, args.workers, args.scheduler,
-                say=lambda m: print(m, file=sys.stderr, flush=True), overrides=args.set, robust=args.robust)
+                say=lambda m: print(m, file=sys.stderr, flush=True), overrides=args.set, robust=args.robust,
+                heldout_horizon=args.heldout_horizon)
     return 0

@@ -65,11 +65,12 @@ def gain_paths(cid: str, gains: dict) -> dict:
 
 
 def campaign_text(scen: Scenario, cid: str, gains: dict, seed: int, samples: int = SAMPLES, robot: str = "..",
-                  robust: bool = False, sets=()) -> str:
+                  robust: bool = False, sets=(), horizon: float | None = None) -> str:
     """The held-out campaign file (``robot`` relative to the file: the robot folder); ``robust``:
     the plants robust tuning scores its trials on, the same draws with the tuning's own seed;
     ``sets``: ``key=value`` scenario changes the tuning ran with (``ftsmc tune --set``: the drive's
-    sensing), into [set] so that every sample runs with them too."""
+    sensing), into [set] so that every sample runs with them too; ``horizon``: the runs' length
+    (default: the scenario's, at most :data:`HORIZON`)."""
     camp = {"name": "robust" if robust else f"heldout-{cid}", "robot": robot, "controllers": [cid],
             "seed": seed if robust else SEED_OFFSET + seed, "samples": samples, "chunk": 5}
     lines = ["# The plants robust tuning scored every trial on (runtime/tune.py), drawn as the held-out set",
@@ -77,7 +78,7 @@ def campaign_text(scen: Scenario, cid: str, gains: dict, seed: int, samples: int
              "# Held-out verification of the tuned gains (runtime/heldout.py): a Monte-Carlo set the search never",
              "# saw. Rerun it with: ftsmc campaign <this file> --out DIR"]
     lines += [f"{k} = {_toml(v)}" for k, v in camp.items()]
-    lines += ["", "[set]", f"horizon = {_toml(min(scen.horizon, HORIZON))}"]
+    lines += ["", "[set]", f"horizon = {_toml(float(min(scen.horizon, HORIZON) if horizon is None else horizon))}"]
     lines += [f'"{k}" = {_toml(v)}' for k, v in gain_paths(cid, gains).items()]
     for item in sets:
         key, _, value = item.partition("=")

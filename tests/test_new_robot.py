@@ -177,6 +177,7 @@ def test_user_files_are_kept_and_edits_are_not_overwritten(own, tmp_path):
     (["tune", "--robot", "{tmp}"], "not a robot folder"),
     (["tune", "--robot", "{folder}", "--controller", "bogus"], "--controller must be one of proposed"),
     (["tune", "--robot", "{folder}", "--workers", "-1"], "--workers must be >= 0"),
+    (["tune", "--robot", "{folder}", "--heldout-horizon", "0"], "--heldout-horizon must be a number of seconds in (0, 10]"),
     (["simulate", "--robot", "{tmp}/nowhere/", "--out", "{tmp}/o"], "not a robot folder"),
 ])
 def test_bad_input_to_new_and_tune_is_one_line(own, tmp_path, args, needle):
@@ -222,7 +223,8 @@ def test_a_real_arm_end_to_end(tmp_path, rel, lock):
     folder = tmp_path / "arm"
     r = ftsmc("new", folder, "--urdf", urdf, *lock, "--no-tune")
     assert r.returncode == 0, r.stderr
-    r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0")
+    r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0",
+              "--heldout-horizon", "1.0")   # a short held-out check: these tests assert on the tuned runs only
     assert r.returncode == 0, r.stderr
     rec = json.loads((folder / "tuning" / "proposed.json").read_text())
     assert rec["check"]["unsettled"] == 0 and rec["check"]["peak_ratio"] <= 1.0
@@ -364,7 +366,8 @@ def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path, seed, 
                                                                    pin.LOCAL_WORLD_ALIGNED), compute_uv=False)[[-1, 0]])
                 for t in np.linspace(0, 2 * np.pi / w.min(), 400))
     assert worst >= 0.05 * (1 - 1e-3), worst
-    r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0")
+    r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0",
+              "--heldout-horizon", "1.0")   # a short held-out check: these tests assert on the tuned runs only
     assert r.returncode == 0, r.stderr
     rec = json.loads((folder / "tuning" / "proposed.json").read_text())
     assert rec["check"]["unsettled"] == 0 and rec["check"]["peak_ratio"] <= 1.0

@@ -86,6 +86,41 @@ def test_c_and_python_loops_agree_on_a_file_reference(tmp_path):
     np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-8)
 
 
+def test_the_sensing_loops_follow_a_file_reference(tmp_path):
+    """With a drive's sensing (SPEC §13): the C and Python loops read the same table and agree,
+    and qd is the function the samples were taken from."""
+    scen = scenario.load(_samples_arm2pm(tmp_path), ["sensing.preset=drive", "actuator.resolution=0.0"])
+    scen = scen.replace(log_every=1, horizon=0.05)
+    prob = simulate.problem(scen, "proposed", 2)
+    c, py = simulate.run_c(prob), simulate.run_python(prob)
+    a, b = simulate.to_trajectory(prob, c, 2), simulate.to_trajectory(prob, py, 2)
+    np.testing.assert_array_equal(a.qd, b.qd)
+    np.testing.assert_allclose(a.qd, _truth(a.t)[0], rtol=0, atol=1e-8)
+    assert np.any(a.qm != a.q)                                # the encoder was in the loop
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(a.tau_cmd, b.tau_cmd, rtol=1e-9, atol=1e-8)
+
+
+def test_pil_follows_a_file_reference(tmp_path):
+    """`ftsmc pil`'s host loop sends the table's rows: the firmware's qd is the sampled function,
+    and its joint trajectory is the simulate C loop's."""
+    from ftsmc.runtime.bench import firmware as fb
+    from ftsmc.runtime.pil.report import EQUAL_Q
+    if fb.missing_tools():
+        pytest.skip(f"firmware tools missing: {', '.join(fb.missing_tools())}")
+    path = _samples_arm2pm(tmp_path)
+    out = tmp_path / "pil"
+    assert cli.main(["pil", "--scenario", str(path), "--set", "horizon=0.2", "--precision", "double",
+                     "--core", "m7", "--no-figures", "--out", str(out)]) == 0
+    log = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    qd = np.column_stack([log["qd1"], log["qd2"]])
+    np.testing.assert_allclose(qd, _truth(log["t"])[0], rtol=0, atol=1e-8)
+    prob = simulate.problem(scenario.load(path, ["horizon=0.2", "log_every=1"]), "proposed", 1)
+    ref = simulate.to_trajectory(prob, simulate.run_c(prob), 1)
+    np.testing.assert_array_equal(qd, ref.qd)
+    assert np.abs(np.column_stack([log["q1"], log["q2"]]) - ref.q).max() <= EQUAL_Q
+
+
 def test_cases_keep_their_errors_from_the_new_reference(tmp_path):
     base = scenario.load()
     scen = scenario.load(_samples_arm2pm(tmp_path))

@@ -38,7 +38,8 @@ def bench_onboard(modes: Modes, work: Path) -> dict:
     say(f"ftsmc new of the xArm 7 ({trials} trials per controller) ...")
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "new", str(folder), "--urdf", str(urdf),
-                           "--name", "xarm7", "--trials", str(trials)], capture_output=True, text=True)
+                           "--name", "xarm7", "--trials", str(trials)]
+                          + (["--heldout-horizon", "1.0"] if modes.quick else []), capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         return not_measured(f"ftsmc new failed: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}")
