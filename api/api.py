@@ -74,16 +74,20 @@ class Arm:
         _flag("progress", progress)
         return experiments.comparison(self.scenario(overrides=overrides), progress, plant)
 
-    def tune(self, controller: str = "all", trials: int | None = None, workers: int | None = 0, say=print):
-        """Choose gains by closed loops (``ftsmc tune``; a folder made by :func:`new`)."""
+    def tune(self, controller: str = "all", trials: int | None = None, workers: int | None = 0, say=print,
+             robust: int = 0, heldout_horizon: float | None = None):
+        """Choose gains by closed loops (``ftsmc tune``; a folder made by :func:`new`); ``robust`` N:
+        over N drawn plants too; ``heldout_horizon``: the held-out check's run length, s (default the
+        scenario's, at most 6 s). A failed held-out check raises (the gains are not adopted)."""
         from . import folder
         _text("controller", controller)
         _int("trials", trials, optional=True)
         _int("workers", workers, optional=True)
         _type("say", say, callable(say), "a function of one message")
+        _int("robust", robust)
         folder.check_not_shipped(self.robot)
         return folder.tune_folder(self.robot.root, controller, folder.DEFAULT_TRIALS if trials is None else trials,
-                                  workers, say=say)
+                                  workers, say=say, robust=robust, heldout_horizon=heldout_horizon)
 
     def export(self, out, controller: str = "proposed", precision: str = "float", bake: bool = False,
                overrides=(), force: bool = False) -> Path:
@@ -105,9 +109,10 @@ def load(robot=None) -> Arm:
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int | None = None, workers: int | None = None,
-        say=print) -> Arm:
+        say=print, robust: int = 0, heldout_horizon: float | None = None) -> Arm:
     """Make a robot folder from a URDF (``ftsmc new``): model, scenario, tuned gains; the robot.
-    ``lock``: {joint: value}; ``overrides``: hand-set scenario values as TOML data (a dict)."""
+    ``lock``: {joint: value}; ``overrides``: hand-set scenario values as TOML data (a dict);
+    ``robust`` N: tune over N drawn plants too; ``heldout_horizon``: as :meth:`Arm.tune`."""
     from . import folder as folder_mod
     _path("folder", folder)
     _path("urdf", urdf)
@@ -122,6 +127,8 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     _int("trials", trials, optional=True)
     _int("workers", workers, optional=True)
     _type("say", say, callable(say), "a function of one message")
+    _int("robust", robust)
     path = folder_mod.new(folder, urdf, name, tip, lock, overrides, tune,
-                          folder_mod.DEFAULT_TRIALS if trials is None else trials, workers, say=say)
+                          folder_mod.DEFAULT_TRIALS if trials is None else trials, workers, say=say, robust=robust,
+                          heldout_horizon=heldout_horizon)
     return Arm(path)

@@ -3,7 +3,9 @@
 ``ftsmc new DIR --urdf FILE`` derives the model with every controller into DIR (derive-all's
 layout: ``manifest.json`` and ``<name>/`` with the C, ``.casadi`` and the URDF copy), writes
 ``DIR/scenario.toml`` by SPEC §11's rules (runtime.scenario_rules), tunes every controller of SPEC
-§6 with the same budget (runtime.tune) and reports. ``ftsmc tune --robot DIR`` tunes again. The
+§6 with the same budget (runtime.tune; ``--robust N``: over N drawn plants too), checks each tuning
+on a held-out Monte-Carlo set (runtime.heldout) and reports. ``ftsmc tune --robot DIR`` tunes again. A
+hand-set file reference ([reference] samples / waypoints) is copied into DIR, pinned by its sha256. The
 folder's marker ``.ftsmc-robot`` records how it was made and which files ftsmc wrote: nothing else
 in DIR is ever removed or overwritten. The shipped UR5 and Panda scenarios are made by the same code.
 """
@@ -29,9 +31,11 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _check_budget(trials, workers) -> None:
+def _check_budget(trials, workers, robust=0) -> None:
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise FolderError(f"--trials must be an integer >= 1 (got {trials!r})")
+    if isinstance(robust, bool) or not isinstance(robust, int) or robust < 0:
+        raise FolderError(f"--robust must be an integer >= 0 (drawn plants per trial; got {robust!r})")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
         raise FolderError(f"--workers must be >= 0 (got {workers!r})")
     from ftsmc.runtime.campaign import execute
@@ -102,6 +106,7 @@ def scenario_text(robot, marker: dict, tuned: dict[str, dict]) -> str:
     gains = {"gains": {**base["gains"], **hand["gains"]},
              "controllers": {c: {**t, **hand["controllers"].get(c, {})} for c, t in base["controllers"].items()}}
     marks = {"gains": set(hand["gains"]), **{f"controllers.{c}": set(t) for c, t in hand["controllers"].items()}}
+    tuned = adopted(tuned)
     for cid, rec in tuned.items():
         key = "gains" if cid == "proposed" else f"controllers.{cid}"
         (gains["gains"] if cid == "proposed" else gains["controllers"].setdefault(cid, {})).update(rec["gains"])
@@ -132,7 +137,7 @@ def _check_gains(robot, text: str) -> None:
     """Every controller's gain conditions (e.g. 1 < b < 2) on the folder's scenario ``text``."""
     import tomllib
     from ftsmc.runtime import problem, scenario
-    scen = scenario.parse(tomllib.loads(text), robot)
+    scen = scenario.parse(scenario.anchor(tomllib.loads(text), Path(robot.root)), robot)   # files: the folder's
     for cid in robot.controllers:
         try:
             problem.check_conditions(robot.function(f"{cid}_step"), scen.controller_values(cid))
@@ -150,7 +155,7 @@ def _journals(folder: Path, marker: dict) -> set[str]:
 
 def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dict | None = None,
         overrides: dict | None = None, tune: bool = True, trials: int = DEFAULT_TRIALS, workers: int | None = None,
-        scheduler: str | None = None, say=print) -> Path:
+        scheduler: str | None = None, say=print, robust: int = 0, heldout_horizon: float | None = None) -> Path:
     """Make the robot folder ``folder`` from ``urdf`` (see the module docstring); returns it.
     ``overrides``: hand-set scenario values (TOML data) over the rules' (``limits.tau_max`` also
     stands for a URDF without efforts). The folder is written whole (staged beside it, then
@@ -159,7 +164,7 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
     from ftsmc.derive import cli as derive_cli
     from ftsmc.derive.robots import from_urdf
     from ftsmc.runtime import files, robot as robot_mod, scenario
-    _check_budget(trials, workers)
+    _check_budget(trials, workers, robust)
     folder = files.out_dir(folder, "DIR")
     overrides = dict(overrides or {})
     scenario.check_keys(overrides)
@@ -177,11 +182,14 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
         say(f"deriving {model.name} ({model.n} joints) with every controller ...")
         rendered = derive_cli.render_all([(model, True)], progress=False, baked=(model.name,))   # + baked dynamics
         keep = (old or {}).get("overrides", {}) if not overrides else overrides    # a remake keeps the hand-set values
+        copies = _reference_copy(folder, keep, old) if overrides else _kept_copy(folder, keep)
         marker = {k: v for k, v in (old or {}).items() if k not in ("files", "previous", "journals")}
         marker.update(generator="ftsmc new", files={}, urdf=Path(urdf).name, name=model.name, tip=tip,
                       lock=dict(lock or {}), overrides=keep)
         with tempfile.TemporaryDirectory(prefix="ftsmc-new-") as tmp:       # every check before DIR is touched
             derive_cli.write(rendered, Path(tmp))
+            for rel, data in copies.items():
+                (Path(tmp) / rel).write_bytes(data)
             robot = robot_mod.from_folder(tmp, "DIR")
             marker["basis"], text = _basis(robot, marker)
             stale = old is not None and _old_basis(folder, old) != marker["basis"]
@@ -200,20 +208,54 @@ def new(folder, urdf, name: str | None = None, tip: str | None = None, lock: dic
         else:
             marker["journals"] = sorted(_journals(folder, old or {"journals": []}))
         with stage:
-            for rel, data in {**rendered, **kept, SCENARIO: text.encode()}.items():
+            for rel, data in {**rendered, **kept, **copies, SCENARIO: text.encode()}.items():
                 stage.write(rel, data)
-            marker["files"].update({rel: _sha(d) for rel, d in kept.items()})
+            marker["files"].update({rel: _sha(d) for rel, d in {**kept, **copies}.items()})
             marker["files"][SCENARIO] = _sha(text.encode())
     if dropped:
         say(f"note: the model or scenario changed: the tuning made for the old one was dropped ({', '.join(dropped)})")
     say(f"wrote {folder}: model {model.name} ({len(rendered)} files), {SCENARIO} by SPEC §11's rules "
         f"({time.perf_counter() - t0:.0f} s)")
     if tune:
-        tune_folder(folder, "all", trials, workers, scheduler, say=say)
+        tune_folder(folder, "all", trials, workers, scheduler, say=say, robust=robust, heldout_horizon=heldout_horizon)
     say(f"run it: ftsmc simulate --robot {folder} --case all --out {folder.name}-run; "
         f"ftsmc compare --robot {folder} --out {folder.name}-compare; "
         f"ftsmc export --robot {folder} --bake --out {folder.name}-fw")
     return folder
+
+
+def _reference_copy(folder: Path, over: dict, old: dict | None) -> dict[str, bytes]:
+    """A hand-set [reference] naming a file: the file's bytes to keep in the folder (``over`` then
+    names the copy, relative to the folder, and pins its sha256); ``old``: the folder's marker."""
+    from ftsmc.runtime import reference, scenario
+    ref = over.get("reference")
+    if not scenario.file_reference(ref):
+        return {}
+    key = next(k for k in reference.FILE_KEYS if k in ref)
+    src = Path(str(ref[key]))
+    try:
+        data = src.read_bytes()
+    except OSError as e:
+        raise FolderError(f"reference.{key} = {str(src)!r}: cannot be read ({type(e).__name__})") from None
+    rel = f"reference-{key}.csv"
+    if src.absolute() != (folder / rel).absolute():
+        _check_ours(folder, old or {"files": {}}, rel)
+    over["reference"] = {**ref, key: rel, "sha256": _sha(data)}
+    return {rel: data}
+
+
+def _kept_copy(folder: Path, over: dict) -> dict[str, bytes]:
+    """A remake: the folder's copy of the reference file, as it is (its sha256 is checked when read)."""
+    from ftsmc.runtime import reference, scenario
+    ref = over.get("reference")
+    if not scenario.file_reference(ref):
+        return {}
+    rel = next(ref[k] for k in reference.FILE_KEYS if k in ref)
+    data = (folder / rel).read_bytes() if (folder / rel).is_file() else b""
+    if _sha(data) != ref.get("sha256"):
+        raise FolderError(f"{folder / rel}: the copy of the reference was edited or removed since ftsmc new made it "
+                          "(sha256 differs); remove it and give the file again with --set or --scenario")
+    return {rel: data}
 
 
 def tuned_ids(folder: Path, marker: dict | None = None) -> list[str]:
@@ -285,12 +327,17 @@ WORLD_KEYS = ("sensing.", "actuator.", "plant.substeps")    # what ftsmc tune --
 
 
 def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, workers: int | None = None,
-                scheduler: str | None = None, seed: int = 0, say=print, overrides=()) -> list:
+                scheduler: str | None = None, seed: int = 0, say=print, overrides=(), robust: int = 0,
+                heldout_horizon: float | None = None) -> list:
     """Tune ``controller`` (or all of SPEC §6) of the robot folder; writes tuning/ and the scenario,
     each file recorded in the marker as it is written; the folder is locked meanwhile.
     ``overrides``: ``sensing.*``, ``actuator.*``, ``plant.substeps`` (SPEC §13) for the closed loops
-    of the tuning (not written into the scenario; each record says which sensing it assumed)."""
-    from ftsmc.runtime import files, robot as robot_mod, scenario, tune
+    of the tuning, its robust plants and its held-out check (not written into the scenario; each
+    record says which sensing it assumed). ``robust`` N > 0: every trial scored over the cases and
+    N drawn plants (runtime.tune). After each controller, the held-out check (runtime.heldout):
+    gains that fail it are recorded but not adopted, and the call fails once all are done;
+    ``heldout_horizon``: its runs' length, s (default: the scenario's horizon, at most heldout.HORIZON)."""
+    from ftsmc.runtime import files, heldout, robot as robot_mod, scenario, tune
     folder = Path(folder)
     marker = read_marker(folder)
     if marker is None:
@@ -301,50 +348,111 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
     for cid in ids:
         if cid not in tune.SPACE:
             raise FolderError(f"--controller must be one of {', '.join(tune.SPACE)} or all (got {cid!r})")
-    _check_budget(trials, workers)
+    _check_budget(trials, workers, robust)
     tune.require_optuna()
     for item in overrides:
         if not item.partition("=")[0].strip().startswith(WORLD_KEYS):
             raise FolderError(f"tune --set takes sensing.*, actuator.* and plant.substeps (the drive the gains are "
                               f"tuned for; got {item!r}); hand-set other values with ftsmc new --set")
+    owned = [f"{TUNING}/{c}.json" for c in ids] + [f"{TUNING}/heldout-{c}.toml" for c in ids] + \
+        ([f"{TUNING}/robust.toml"] if robust else [])
+    journals = {f"{TUNING}/{c}-robust{robust}.journal" if robust else f"{TUNING}/{c}.journal" for c in ids}
     with files.Lock(folder, "ftsmc new or tune"):
         marker = read_marker(folder)                     # as the holder of the lock sees it
-        for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + [f"{TUNING}/{c}.json" for c in ids]:
+        for rel in [SCENARIO, f"{TUNING}/report.md", f"{TUNING}/front.png"] + owned:
             _check_ours(folder, marker, rel)                 # before the long work
         tuned_records(folder, marker)
         robot = robot_mod.from_folder(folder)
         scen = scenario.load(robot=robot, overrides=overrides)
-        marker["journals"] = sorted(set(marker.get("journals", [])) | {f"{TUNING}/{c}.journal" for c in ids})
+        _check_heldout_horizon(heldout_horizon, scen)
+        marker["journals"] = sorted(set(marker.get("journals", [])) | journals)
         _write_marker(folder, marker)
-        outcomes = []
-        with _executor(scen, workers, scheduler) as evaluator:
+        outcomes, failed = [], []
+        extra = _robust_plants(folder, marker, scen, robust, seed, overrides)
+        ex = _executor(scen, workers, scheduler, extra)
+        with ex as evaluator:
             for cid in ids:
                 t0 = time.perf_counter()
                 try:
                     o = tune.run(scen, cid, folder / TUNING, trials, seed, evaluator,
-                                 progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"))
+                                 progress=lambda k, n, c=cid: say(f"tune {c}: {k}/{n} trials"), extra=extra,
+                                 hand=_hand_gains(marker, cid) if robust else None)
                 except tune.TuneError as e:
                     if controller != "all":
                         raise
                     say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
                     continue
-                rec = {**tune.record(o), "comment": o.comment(), "seconds": round(time.perf_counter() - t0, 1),
-                       "sensing": scen.world.describe()}
+                say(f"tune {cid}: {o.comment()}; held-out check ...")
+                held = _heldout(folder, marker, scen, o, seed, ex.client, overrides, heldout_horizon)
+                rec = {**tune.record(o), "heldout": held, "comment": f"{o.comment()}; {heldout.describe(held)}",
+                       "seconds": round(time.perf_counter() - t0, 1), "sensing": scen.world.describe()}
                 _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
                 outcomes.append(o)
-                say(f"tune {cid}: {o.comment()}")
+                say(f"tune {cid}: {heldout.describe(held)}" + ("" if held["passed"] else " -- FAILED: gains not adopted"))
+                if not held["passed"]:
+                    failed.append(f"{cid}: {held['over_margin']} of {held['samples']} held-out samples "
+                                  f"({held['over_margin_share']:.0%}) peak over {held['margin']:.0%} of a limit "
+                                  f"(max {held['max_peak_share']:.3g}), {held['censored']} censored")
         tuned = tuned_records(folder, marker)
         _own(folder, marker, SCENARIO, scenario_text(robot, marker, tuned).encode())
         _report(folder, marker, robot, tuned, outcomes)
         _write_marker(folder, marker)
+    if failed:
+        raise FolderError(f"held-out check failed (more than {heldout.MAX_OVER_SHARE:.0%} of the samples break the "
+                          f"torque margin; those gains are recorded in {folder / TUNING} but not adopted): " + "; ".join(failed))
     return outcomes
+
+
+def adopted(tuned: dict[str, dict]) -> dict[str, dict]:
+    """The tuning records whose gains the scenario takes: those that passed the held-out check
+    (a record made before the check existed has none)."""
+    return {c: r for c, r in tuned.items() if r.get("heldout", {}).get("passed", True)}
+
+
+def _hand_gains(marker: dict, cid: str) -> dict:
+    """The folder's hand-set gains of ``cid`` (robust tuning starts from them too)."""
+    over = marker.get("overrides") or {}
+    table = over.get("gains", {}) if cid == "proposed" else over.get("controllers", {}).get(cid, {})
+    return {k: float(v) for k, v in table.items()}
+
+
+def _robust_plants(folder: Path, marker: dict, scen, robust: int, seed: int, sets=()) -> tuple:
+    """Robust tuning's N drawn plants (one-case scenarios), from tuning/robust.toml (written here;
+    ``sets``: tune --set's sensing, which the plants run with too)."""
+    if not robust:
+        return ()
+    from ftsmc.runtime import heldout
+    from ftsmc.runtime.campaign import spec
+    rel = f"{TUNING}/robust.toml"
+    _own(folder, marker, rel, heldout.campaign_text(scen, "proposed", {}, seed, robust, robust=True,
+                                                        sets=sets).encode())
+    camp = spec.load(folder / rel)
+    return tuple(camp.scenario_for(k)[0] for k in range(robust))
+
+
+def _check_heldout_horizon(value, scen) -> None:
+    import math
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                              or not 0 < value <= scen.horizon):
+        raise FolderError(f"--heldout-horizon must be a number of seconds in (0, {scen.horizon:g}] (the scenario's "
+                          f"horizon; got {value!r})")
+
+
+def _heldout(folder: Path, marker: dict, scen, o, seed: int, client, sets=(), horizon=None) -> dict:
+    """Write tuning/heldout-<cid>.toml (a campaign file) for the chosen gains (and tune --set's
+    sensing) and run it."""
+    from ftsmc.runtime import heldout, tune
+    rel = f"{TUNING}/heldout-{o.controller}.toml"
+    _own(folder, marker, rel, heldout.campaign_text(scen, o.controller, o.gains, seed, sets=sets,
+                                                        horizon=horizon).encode())
+    return heldout.run(folder / rel, o.controller, scen.tau_max, tune.TORQUE_MARGIN, client)
 
 
 class _executor:
     """The campaign executor's Dask cluster for the trials (``workers`` 0: in this process)."""
 
-    def __init__(self, scen, workers, scheduler):
-        self.scen, self.workers, self.scheduler = scen, workers, scheduler
+    def __init__(self, scen, workers, scheduler, extra=()):
+        self.scen, self.workers, self.scheduler, self.extra = scen, workers, scheduler, extra
         self.client = self.cluster = None
 
     def __enter__(self):
@@ -359,7 +467,7 @@ class _executor:
             import os
             self.cluster = execute.local_cluster(self.workers or os.cpu_count() or 1)
             self.client = distributed.Client(self.cluster)
-        return tune.dask_evaluator(self.scen, self.client)
+        return tune.dask_evaluator(self.scen, self.client, self.extra)
 
     def __exit__(self, *exc):
         if self.client is not None:
@@ -373,7 +481,7 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
     """tuning/report.md (every tuned controller, the settling-time bounds of the tuned proposed
     gains) and tuning/front.png."""
     from ftsmc.derive import bounds
-    from ftsmc.runtime import scenario, tune
+    from ftsmc.runtime import heldout, scenario, tune
     scen = scenario.load(robot=robot)
     L = [f"# Tuning of {robot.name}", "", "SPEC §11: minimise the worst settling time (1e-3 rad) over the five cases "
          "and the chattering (high-pass RMS of tau / tau_max), subject to the gain conditions, peak |tau_i| <= "
@@ -386,6 +494,20 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
         L.append(f"| {cid} | {r['trials']} ({r['feasible_trials']}) | {c['settling']:.3g} | "
                  f"{c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} | {c['chatter']:.3g} | "
                  + ", ".join(f"{k} = {v:.4g}" for k, v in sorted(r["gains"].items())) + " |")
+    held = {c: r["heldout"] for c, r in tuned.items() if "heldout" in r}
+    if held:
+        fmt = lambda v: v if isinstance(v, str) else ("-" if v is None else f"{v:.3g}")      # noqa: E731
+        L += ["", f"Held-out verification (runtime/heldout.py; `ftsmc campaign {TUNING}/heldout-<controller>.toml` "
+              "reruns it): a Monte-Carlo set the search never saw (plant ratios, friction, disturbance, initial "
+              f"errors up to the scenario's largest); the gains are adopted when at most "
+              f"{heldout.MAX_OVER_SHARE:.0%} of its samples break the torque margin.", "",
+              "| controller | seed | samples | censored | worst settling (s) | median settling (s) | over margin | "
+              "max peak / limit | chattering median / max | adopted |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+        for cid, h in held.items():
+            L.append(f"| {cid} | {h['seed']} | {h['samples']} | {h['censored']} | {fmt(h['worst_settling'])} | "
+                     f"{fmt(h['median_settling'])} | {h['over_margin']} ({h['over_margin_share']:.0%}) | "
+                     f"{fmt(h['max_peak_share'])} | {fmt(h['chattering_median'])} / {fmt(h['chattering_max'])} | "
+                     f"{'yes' if h['passed'] else 'no'} |")
     drives = {cid: r["sensing"] for cid, r in tuned.items() if not r.get("sensing", {"ideal": True})["ideal"]}
     if drives:
         from ftsmc.runtime.sensing import text
@@ -402,7 +524,8 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
         for label, c in (("start", r.get("start")), ("tuned", r["check"])):
             if c is None:
                 continue
-            cells = [f"{v:.3g}" for v in c["per_case"]] + ["-"] * (len(scen.cases) - len(c["per_case"]))
+            per = c["per_case"][:len(scen.cases)]                 # robust tuning: the drawn plants follow
+            cells = [f"{v:.3g}" for v in per] + ["-"] * (len(scen.cases) - len(per))
             L.append(f"| {cid} | {label} | " + " | ".join(cells) + f" | {c['peak_ratio'] * tune.TORQUE_MARGIN:.0%} |")
     gains, n = bounds.scenario_gains(scen)
     d = bounds.design(gains, n)
@@ -450,6 +573,10 @@ def _tune_args(p) -> None:
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help=f"trials per controller (default {DEFAULT_TRIALS})")
     p.add_argument("--workers", type=int, default=None, help="Dask worker processes (default: one per core; 0: in process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask cluster, e.g. tcp://host:8786")
+    p.add_argument("--robust", type=int, default=0, metavar="N",
+                   help="score every trial over the five cases and N drawn plants (worst case; default 0: the cases only)")
+    p.add_argument("--heldout-horizon", type=float, default=None, metavar="S",
+                   help="length of the held-out check's runs, s (default: the scenario's horizon, at most 6 s)")
 
 
 def _lock(items) -> dict:
@@ -475,11 +602,13 @@ def _hand_set(args) -> dict:
 
 def _run_new(args) -> int:
     new(args.folder, args.urdf, args.name, args.tip, _lock(args.lock), _hand_set(args), not args.no_tune, args.trials,
-        args.workers, args.scheduler, say=lambda m: print(m, flush=True))
+        args.workers, args.scheduler, say=lambda m: print(m, flush=True), robust=args.robust,
+        heldout_horizon=args.heldout_horizon)
     return 0
 
 
 def _run_tune(args) -> int:
     tune_folder(args.robot, args.controller, args.trials, args.workers, args.scheduler,
-                say=lambda m: print(m, file=sys.stderr, flush=True), overrides=args.set)
+                say=lambda m: print(m, file=sys.stderr, flush=True), overrides=args.set, robust=args.robust,
+                heldout_horizon=args.heldout_horizon)
     return 0

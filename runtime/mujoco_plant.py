@@ -20,7 +20,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .problem import Problem, SimulationError, initial_state, k3_index, no_friction, sines_eval
+from .problem import Problem, SimulationError, initial_state, k3_index, no_friction, reference_at, sines_eval
 from .robot import INERTIAL, Robot
 
 INSTALL = "--plant mujoco needs MuJoCo: install ftsmc[mujoco] (pip install 'ftsmc[mujoco]')"
@@ -233,7 +233,7 @@ def run(prob: Problem, backend: str = "auto") -> tuple[np.ndarray, dict]:
         for k in range(prob.n_steps):
             t = k * h
             q, dq = plant.state(k)
-            qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
+            qd, dqd, ddqd = reference_at(prob, k)
             qm, dqm = world.read(k, q, dq)
             tau, xn, s, dhat, tau_raw = (np.ravel(v) for v in step(qm, dqm, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
             if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(xn))) or np.any(np.isnan(tau_raw)):

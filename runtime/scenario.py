@@ -19,17 +19,19 @@ from pathlib import Path
 
 import numpy as np
 
-from . import params, sensing
+from . import params, reference as reference_mod, sensing
+from .reference import Sampled
 from .robot import Robot, load as load_robot
 from .values import ScenarioError, number, table, unknown, vector
 
-__all__ = ["Scenario", "Case", "Sines", "ScenarioError", "load", "parse", "read", "parse_value", "unknown",
+__all__ = ["Scenario", "Case", "Sines", "Sampled", "ScenarioError", "load", "parse", "read", "parse_value", "unknown",
            "gain_names", "controller_ids", "MAX_STEPS", "MIN_STEPS"]
 
 TOP_KEYS = ("name", "model", "horizon", "h", "log_every", "settle_tol", "nominal", "plant", "limits",
             "disturbance", "reference", "gains", "controllers", "cases", "sensing", "actuator")
+SINES_KEYS = ("offset", "freq", "sin", "cos")
 SECTION_KEYS = {"limits": ("tau_max",), "disturbance": ("offset", "freq", "sin", "cos", "chirp"),
-                "reference": ("offset", "freq", "sin", "cos")}
+                "reference": SINES_KEYS + reference_mod.KEYS}
 CASE_KEYS = ("q0", "dq0")
 MAX_STEPS = 10**8          # samples per run (horizon / h): about 20000 s at the default h
 SCENARIO_FILE = "scenario.toml"    # a robot folder's
@@ -78,7 +80,7 @@ class Scenario:
     log_every: int
     settle_tol: float
     cases: tuple[Case, ...]
-    reference: Sines
+    reference: Sines | Sampled          # sums of sines, or a file's (runtime.reference)
     disturbance: Sines
     tau_max: tuple[float, ...]          # +inf where a joint has no limit (SPEC §9)
     limits_set: bool                    # [limits] tau_max given explicitly (firmware needs a decision)
@@ -119,6 +121,8 @@ class Scenario:
         """A copy with typed fields changed (e.g. ``log_every=1``, ``horizon=...``, ``cases=...``)."""
         out = dataclasses.replace(self, **changes)
         _check_steps(out.h, out.horizon)
+        if isinstance(out.reference, Sampled) and (out.h, out.horizon) != (self.h, self.horizon):
+            reference_mod.build(out.raw["reference"], out.robot, out.h, out.n_steps)   # still within it
         if "h" in changes and out.drive is not None and changes["h"] != self.h:
             raise ScenarioError("h cannot be replaced on a scenario with [sensing]/[actuator] (parse it again)")
         return out
@@ -179,9 +183,10 @@ def check_keys(scen: dict) -> None:
 
 # ----------------------------------------------------------------------------------- reading
 def read(path) -> dict:
-    """A TOML file as a dict; a missing, unreadable or invalid file is one line naming it."""
+    """A TOML file as a dict; a missing, unreadable or invalid file is one line naming it. A file
+    named in it (reference.samples, reference.waypoints) is relative to the file."""
     try:
-        return tomllib.loads(Path(path).read_text())
+        return anchor(tomllib.loads(Path(path).read_text()), Path(path).parent)
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {path} does not exist") from None
     except IsADirectoryError:
@@ -192,10 +197,28 @@ def read(path) -> dict:
         raise ScenarioError(f"scenario file {path} is not valid TOML: {e}") from None
 
 
+def anchor(raw: dict, folder: Path) -> dict:
+    """``raw`` with its reference file made absolute (relative to ``folder``)."""
+    ref = raw.get("reference")
+    for key in reference_mod.FILE_KEYS if isinstance(ref, dict) else ():
+        if isinstance(ref.get(key), str) and ref[key]:
+            ref[key] = str((folder / ref[key]).absolute())
+    return raw
+
+
+def file_reference(ref) -> bool:
+    """A [reference] table naming a file (samples or waypoints)."""
+    return isinstance(ref, dict) and any(k in ref for k in reference_mod.FILE_KEYS)
+
+
 def merge(base: dict, over: dict) -> dict:
-    """``over`` merged into a copy of ``base`` (tables recursively, everything else replaced)."""
+    """``over`` merged into a copy of ``base`` (tables recursively, everything else replaced; a
+    [reference] naming a file replaces the base's [reference] whole)."""
     out = copy.deepcopy(base)
     for k, v in over.items():
+        if k == "reference" and file_reference(v):
+            out[k] = copy.deepcopy(v)
+            continue
         out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
     return out
 
@@ -220,6 +243,9 @@ def apply_overrides(scen: dict, overrides) -> dict:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {key}: {part} is not a table")
+        if parents == ["reference"] and leaf in reference_mod.FILE_KEYS:
+            for k in SINES_KEYS:                 # a file reference replaces the sines
+                node.pop(k, None)
         node[leaf] = parse_value(value.strip())
     return scen
 
@@ -249,10 +275,24 @@ def load(path=None, overrides=(), robot=None) -> Scenario:
     """``robot``'s scenario (a Robot, a folder or a name; default the paper's arm), merged with
     the file at ``path`` and ``key.sub=value`` overrides, parsed."""
     robot = load_robot(robot)
-    raw = base(robot)
-    if path is not None:
-        raw = merge(raw, read(path))
-    return parse(apply_overrides(raw, overrides), robot)
+    raw0 = base(robot)
+    raw = merge(raw0, read(path)) if path is not None else copy.deepcopy(raw0)
+    raw = apply_overrides(raw, overrides)
+    scen = parse(raw, robot)
+    if isinstance(scen.reference, Sampled) and raw.get("reference") != raw0.get("reference") \
+            and raw.get("cases") == raw0.get("cases"):
+        scen = parse(rebase_cases(raw, parse(raw0, robot).reference, scen.reference), robot)
+    return scen
+
+
+def rebase_cases(raw: dict, old, new) -> dict:
+    """``raw`` whose cases keep their errors from the reference's start when the reference is
+    replaced: q(0) = qd_new(0) + (q(0) - qd_old(0)), the same for q'(0)."""
+    (q_old, dq_old), (q_new, dq_new) = old.at0(), new.at0()
+    out = copy.deepcopy(raw)
+    out["cases"] = [{"q0": (q_new + np.asarray(c["q0"], float) - q_old).tolist(),
+                     "dq0": (dq_new + np.asarray(c["dq0"], float) - dq_old).tolist()} for c in raw["cases"]]
+    return out
 
 
 # ----------------------------------------------------------------------------------- parsing
@@ -329,7 +369,9 @@ def parse(raw: dict, robot=None) -> Scenario:
             raise ScenarioError(f"[controllers.{cid}] must be a table")
         for key, value in tbl.items():
             number(value, f"controllers.{cid}.{key}")
-    reference = _sines(table(raw, "reference"), "reference", n)
+    ref = table(raw, "reference")
+    reference = reference_mod.build(ref, robot, h, int(round(horizon / h))) if file_reference(ref) \
+        else _sines(ref, "reference", n)
     disturbance = _sines(table(raw, "disturbance"), "disturbance", n)
     limits = raw.get("limits", {})
     if not isinstance(limits, dict):

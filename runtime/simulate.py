@@ -20,7 +20,7 @@ import numpy as np
 from .build import BuildError, open_shared
 from .problem import (ALL_IDS, CONTROLLER_IDS, MAX_LOG_BYTES, VARIANT_IDS, Problem, SimulationError,  # noqa: F401
                       check_conditions, controller_gains, initial_state, k3_index, log_bytes, no_friction, problem,
-                      sines_eval, sines_rate)
+                      reference_at, sines_eval, sines_rate)
 from .scenario import Scenario, load
 from .sensing import plant_period
 
@@ -66,7 +66,7 @@ def _loop_lib(robot, controller: str) -> ctypes.CDLL:
     lib = open_shared(sources, [robot.root / model], tuple(f"-D{k}={v}" for k, v in defs.items()), tag=f"loop-{model}-{controller}")
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     lib.ftsmc_closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double] + [dp] * 8 + [
-        ctypes.c_int, dp, ctypes.c_int, dp, dp, dp, dp, dp]
+        ctypes.c_int, dp, ctypes.c_int, dp, dp, dp, dp, dp, ctypes.c_void_p]
     lib.ftsmc_closed_loop.restype = ctypes.c_int
     lib.ftsmc_ncols.restype = ctypes.c_int
     return lib
@@ -85,7 +85,8 @@ def run_c(prob: Problem) -> np.ndarray:
     rc = lib.ftsmc_closed_loop(prob.n_steps, prob.log_every, prob.h, c(prob.p_ctrl), c(prob.tau_max),
                                c(prob.p_nom), c(prob.p_plant),
                                c(prob.p_fric), c(x0 if x0.size else np.zeros(1)), c(prob.q0), c(prob.dq0),
-                               prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log, world, noise, line)
+                               prob.ref[0], c(prob.ref[1]), prob.dist[0], c(prob.dist[1]), log, world, noise, line,
+                               None if prob.ref_table is None else prob.ref_table.ctypes.data)
     if rc:
         t = (rc - 1) * prob.h
         raise SimulationError(f"{prob.controller}: torque or state not finite at t = {t:.4f} s", t)
@@ -116,7 +117,7 @@ def run_python(prob: Problem, step=None, forward=None) -> np.ndarray:
 
     for k in range(prob.n_steps):
         t = k * h
-        qd, dqd, ddqd = sines_eval(*prob.ref, nq, t)
+        qd, dqd, ddqd = reference_at(prob, k)
         qm, dqm = world.read(k, q, dq)
         tau, xn, s, dhat, tau_raw = (np.asarray(v, float).ravel()
                                      for v in step(qm, dqm, qd, dqd, ddqd, x, prob.p_ctrl, prob.tau_max))
@@ -139,7 +140,10 @@ def to_trajectory(prob: Problem, log: np.ndarray, case: int) -> Trajectory:
     cols = lambda k: log[:, 1 + k * n:1 + (k + 1) * n]
     has_k3 = log.shape[1] == 1 + 11 * n
     k3 = cols(7) if has_k3 else None
-    dqd = sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
+    if prob.ref_table is not None:
+        dqd = prob.ref_table[np.rint(log[:, 0] / prob.h).astype(int), n:2 * n]     # the rows of the log's samples
+    else:
+        dqd = sines_rate(*prob.ref, n, log[:, 0]) if len(log) else None
     m = 8 if has_k3 else 7                                   # qm, dqm, tau_cmd after D_hat[, k3]
     return Trajectory(prob.controller, case, log[:, 0], cols(0), cols(1), cols(2), cols(3), cols(4), cols(5),
                       cols(6), k3, prob.h * prob.log_every, dqd=dqd, qm=cols(m), dqm=cols(m + 1), tau_cmd=cols(m + 2))

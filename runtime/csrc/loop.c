@@ -1,8 +1,9 @@
 /* Closed loop of SPEC §5 in C: controller step at h (explicit Euler inside the generated step),
- * plant by RK4 with the torque held, sums-of-sines reference and disturbance; with the drive's
- * sensing and actuation of SPEC §13 when a scenario sets them (ftsmc.runtime.sensing holds the
- * same models in Python, operation for operation; with every entry off the loop does exactly the
- * floating-point operations of SPEC §5's loop).
+ * plant by RK4 with the torque held, sums-of-sines disturbance, and reference (sums of sines, or
+ * a table of qd, qd', qd'' per sample: a reference from a file, runtime/reference.py); with the
+ * drive's sensing and actuation of SPEC §13 when a scenario sets them (ftsmc.runtime.sensing holds
+ * the same models in Python, operation for operation; with every entry off the loop does exactly
+ * the floating-point operations of SPEC §5's loop).
  * Compiled once per (model, controller) by ftsmc.runtime.simulate with
  *   -DNQ -DNX -DNP -DNA -DNF -DK3_INDEX -DSTEP=<sym> -DFD=<sym>
  *   -DSTEP_H="<sym>.h" -DFD_H="<sym>.h"                      (hand-written, not generated) */
@@ -126,12 +127,13 @@ int ftsmc_ncols(void) { return NCOLS; }
  * p_nom: nominal arm parameters (for D = q''_true - f0(tau_cmd)); f0 uses zero friction.
  * world: sensing.Drive.packed; noise: n_steps x NQ encoder noise (read when world[W_NOISE]);
  * dline: delay-line storage, max(1, delay) x NQ zeros.
+ * ref_tab: NULL (the sines of ref), or n_steps rows of qd, qd', qd'' (3 NQ each).
  * Returns 0, or 1 + the index of the first sample whose torque or state is not finite
  * (or whose commanded torque is NaN). */
 int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl, const double *tau_max,
                       const double *p_nom, const double *p_plant, const double *p_fric, const double *x0,
                       const double *q0, const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log,
-                      const double *world, const double *noise, double *dline) {
+                      const double *world, const double *noise, double *dline, const double *ref_tab) {
     double q[NQ], dq[NQ], qd[NQ], dqd[NQ], ddqd[NQ], x[NX > 0 ? NX : 1], xn[NX > 0 ? NX : 1];
     double tau[NQ], tau_raw[NQ], s[NQ], dhat[NQ], td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
     double qm[NQ], dqm[NQ], qprev[NQ], u[NQ], ta[NQ], e[4];
@@ -154,7 +156,13 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
     sines(Kd, dist, 0.0, td, 0, 0);
     for (k = 0; k < n_steps; ++k) {
         double t = k * h;
-        sines(Kr, ref, t, qd, dqd, ddqd);
+        if (ref_tab) {
+            const double *rk = ref_tab + (long)k * 3 * NQ;
+            memcpy(qd, rk, sizeof qd);
+            memcpy(dqd, rk + NQ, sizeof dqd);
+            memcpy(ddqd, rk + 2 * NQ, sizeof ddqd);
+        } else
+            sines(Kr, ref, t, qd, dqd, ddqd);
         for (i = 0; i < NQ; ++i) {          /* what the controller reads: encoder, velocity */
             qm[i] = quantum(world[W_NOISE] != 0.0 ? q[i] + noise[(long)k * NQ + i] : q[i], enc[i]);
             if (!diff) dqm[i] = dq[i];

@@ -52,7 +52,12 @@ class GeneratedPlant:
         return False
 
     def reference(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """qd, qd', qd'' at t = k h, as the simulate C loop has them: a file reference's table row,
+        else the sines (the loop's own ``sines``)."""
         n = self.prob.nq
+        if self.prob.ref_table is not None:
+            row = self.prob.ref_table[k]
+            return row[:n].copy(), row[n:2 * n].copy(), row[2 * n:].copy()
         qd, dqd, ddqd = np.zeros(n), np.zeros(n), np.zeros(n)
         self.lib.ftsmc_reference(k, self.prob.h, self._ref[0], self._ref[1], qd, dqd, ddqd)
         return qd, dqd, ddqd
