@@ -78,6 +78,9 @@ def test_pil_run(tmp_path, robot, precision, core, bake):
     np.testing.assert_array_equal(qm, rnd(q))
     np.testing.assert_array_equal(dqm, rnd(dq))
     np.testing.assert_array_equal(tau, cmd)
+    # the AFTDO's adaptive gain is logged as simulate logs it, and is the state the step returned
+    k3 = _cols(log, "k3", n)
+    assert k3.shape == (len(log), n) and np.all(k3 > 0)
 
     # the commands recomputed by the CasADi step from the logged readings (double: to 1e-9)
     step = prob.robot.casadi("proposed_step")

@@ -20,7 +20,7 @@ from .harness import Modes, Skip, not_measured, say
 from .peers import cxx_allowed
 
 SIZES = (2, 4, 8, 12, 16)
-QUICK_SIZES = (4, 8, 16)
+QUICK_SIZES = (4, 8)             # --quick: the pipeline and an exponent from two sizes
 FORMS = ("crba", "aba", "ftsmc")
 
 

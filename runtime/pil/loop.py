@@ -25,7 +25,8 @@ STEP_CODES = {1: "FTSMC_ERR_INPUT", 2: "FTSMC_ERR_OUTPUT", 3: "FTSMC_ERR_EVAL", 
 
 @dataclass
 class Run:
-    """One closed loop with a firmware: the log (simulate's columns), the readings and commands,
+    """One closed loop with a firmware: the log (simulate's columns, qm, dqm and tau_cmd last, so
+    an AFTDO law's k3 is found as in simulate), the readings and commands,
     the firmware's stack high-water mark (0: not measured) and the wall time of the steps."""
 
     log: np.ndarray
@@ -60,9 +61,9 @@ def lockstep(link: Link, prob: Problem, plant, reads_velocity: bool = True) -> R
             tau_cmd, s, dhat, dqm, x = (out[:nq], out[nq:2 * nq], out[2 * nq:3 * nq], out[3 * nq:4 * nq],
                                         out[4 * nq:])
             applied, D = plant.period(k, tau_cmd)
-            rows.append(np.concatenate([[k * h], q, dq, qd, applied, s, D, dhat]
-                                       + ([x[k3i:k3i + nq]] if k3i >= 0 else [])))
             qms.append(np.asarray(qm, real))
+            rows.append(np.concatenate([[k * h], q, dq, qd, applied, s, D, dhat]
+                                       + ([x[k3i:k3i + nq]] if k3i >= 0 else []) + [qms[-1], dqm, tau_cmd]))
             dqms.append(dqm)
             cmds.append(tau_cmd)
     wall = time.perf_counter() - start
