@@ -134,7 +134,7 @@ def test_agreement_check_treats_nan_as_failure():
 
 def test_quick_run_reports_every_key(tmp_path):
     """The whole command, quick: Pinocchio through its Python binding when installed (the C++
-    harness is a one-off build of about a minute), firmware skipped (tests/test_firmware.py)."""
+    harness is a one-off build), firmware skipped (tests/test_firmware.py)."""
     md = tmp_path / "BENCHMARKS.md"
     proc = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "bench", "--quick", "--json",
                            "--md", str(md), "--pinocchio", "python", "--no-firmware"],

@@ -41,7 +41,8 @@ def build_pinocchio_harness(name: str, casadi: bool = False) -> Path:
     shared library, linked with the wheel's libpinocchio_default where it has one (its compiled
     aba, rnea and their derivatives; else header-only, minutes the first time); ``casadi``: an executable
     linked with the casadi wheel's libcasadi, Pinocchio on ``casadi::SX`` (-O0: it only builds
-    expressions; several minutes the first time)."""
+    expressions; its algorithms are instantiated for the joints of a serial chain only: about a
+    minute the first time)."""
     prefix = _cmeel_prefix()
     if prefix is None:
         raise BuildError("the pin wheel has no headers under cmeel.prefix")

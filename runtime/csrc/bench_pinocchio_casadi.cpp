@@ -27,9 +27,45 @@
 #include <vector>
 
 namespace {
+/* The joints a serial chain of SPEC §8 is made of: Pinocchio's algorithms are instantiated for
+ * these eight (and the mimic joint its Data refers to), not for the 25 of its default collection,
+ * which takes a fraction of the compile time and builds the same expressions. */
+template <typename _Scalar, int _Options>
+struct SerialJointsTpl {
+    typedef _Scalar Scalar;
+    static constexpr int Options = _Options;
+    typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
+    typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
+    typedef pinocchio::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
+    typedef pinocchio::JointModelRevoluteUnalignedTpl<Scalar, Options> JointModelRevoluteUnaligned;
+    typedef pinocchio::JointModelPrismaticTpl<Scalar, Options, 0> JointModelPX;
+    typedef pinocchio::JointModelPrismaticTpl<Scalar, Options, 1> JointModelPY;
+    typedef pinocchio::JointModelPrismaticTpl<Scalar, Options, 2> JointModelPZ;
+    typedef pinocchio::JointModelPrismaticUnalignedTpl<Scalar, Options> JointModelPrismaticUnaligned;
+    typedef pinocchio::JointModelMimicTpl<Scalar, Options, SerialJointsTpl> JointModelMimic;    /* Data needs it */
+    typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ, JointModelRevoluteUnaligned, JointModelPX,
+                           JointModelPY, JointModelPZ, JointModelPrismaticUnaligned,
+                           boost::recursive_wrapper<JointModelMimic>>
+        JointModelVariant;
+    typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
+    typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
+    typedef pinocchio::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
+    typedef pinocchio::JointDataRevoluteUnalignedTpl<Scalar, Options> JointDataRevoluteUnaligned;
+    typedef pinocchio::JointDataPrismaticTpl<Scalar, Options, 0> JointDataPX;
+    typedef pinocchio::JointDataPrismaticTpl<Scalar, Options, 1> JointDataPY;
+    typedef pinocchio::JointDataPrismaticTpl<Scalar, Options, 2> JointDataPZ;
+    typedef pinocchio::JointDataPrismaticUnalignedTpl<Scalar, Options> JointDataPrismaticUnaligned;
+    typedef pinocchio::JointDataMimicTpl<Scalar, Options, SerialJointsTpl> JointDataMimic;
+    typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ, JointDataRevoluteUnaligned, JointDataPX,
+                           JointDataPY, JointDataPZ, JointDataPrismaticUnaligned,
+                           boost::recursive_wrapper<JointDataMimic>>
+        JointDataVariant;
+};
+
 using SX = casadi::SX;
-using ModelSX = pinocchio::ModelTpl<SX>;
-using DataSX = pinocchio::DataTpl<SX>;
+using ModelD = pinocchio::ModelTpl<double, 0, SerialJointsTpl>;
+using ModelSX = pinocchio::ModelTpl<SX, 0, SerialJointsTpl>;
+using DataSX = pinocchio::DataTpl<SX, 0, SerialJointsTpl>;
 using VectorSX = Eigen::Matrix<SX, Eigen::Dynamic, 1>;
 using MatrixSX = Eigen::Matrix<SX, Eigen::Dynamic, Eigen::Dynamic>;
 
@@ -65,8 +101,8 @@ int unit_index(const Eigen::Vector3d &a) {
     return -1;
 }
 
-pinocchio::Model build(const ChainData &c) {
-    pinocchio::Model model;
+ModelD build(const ChainData &c) {
+    ModelD model;
     pinocchio::JointIndex parent = 0;
     for (int k = 0; k < c.n; ++k) {
         Eigen::Matrix3d rot;
@@ -97,7 +133,7 @@ pinocchio::Model build(const ChainData &c) {
 }
 
 /* The model on SX; with p_arm given, its inertias and g become those symbols. */
-ModelSX on_sx(const pinocchio::Model &model, const ChainData &c, const SX *p_arm) {
+ModelSX on_sx(const ModelD &model, const ChainData &c, const SX *p_arm) {
     ModelSX m = model.cast<SX>();
     if (p_arm == nullptr) return m;
     for (int k = 0; k < c.n; ++k) {
@@ -148,7 +184,7 @@ int main(int argc, char **argv) {
     }
     const std::string dir = argv[2];
     try {
-        const pinocchio::Model model = build(c);
+        const ModelD model = build(c);
         const SX q = SX::sym("q", c.n), v = SX::sym("dq", c.n), x = SX::sym("tau", c.n), a = SX::sym("a", c.n);
         const SX p_arm = SX::sym("p_arm", 10 * c.n + 1);
         for (const bool baked : {true, false}) {
