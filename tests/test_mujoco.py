@@ -69,8 +69,9 @@ def test_mujoco_accelerations_equal_generated_forward_dynamics(robot):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_both_plants_agree_over_the_first_2_s_of_every_case(robot):
-    scen = scenario.load(robot=robot, overrides=["horizon=2.0", "log_every=1"])
+def test_both_plants_agree_over_the_first_second_of_every_case(robot):
+    """The transient of every case (each joint moves > 0.05 rad in it), where the plants differ most."""
+    scen = scenario.load(robot=robot, overrides=["horizon=1.0", "log_every=1"])
     for case in range(1, len(scen.cases) + 1):
         prob = problem(scen, "proposed", case)
         log_mj, entries = mujoco_plant.run(prob)

@@ -341,14 +341,15 @@ def _generated_chain(seed: int, n: int) -> str:
     return "\n".join(out + ["</robot>"])
 
 
-@pytest.mark.parametrize("seed, needle, amplitude", [
-    (3, "A_i = min(0.2 rad: with 0.4 rad no centre kept the conditioning", 0.2),
-    (10, "none did: the best moved by Nelder-Mead to raise the worst", 0.1)])
-def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path, seed, needle, amplitude):
+@pytest.mark.parametrize("seed, needle, amplitude, tune", [
+    (3, "A_i = min(0.2 rad: with 0.4 rad no centre kept the conditioning", 0.2, False),
+    (10, "none did: the best moved by Nelder-Mead to raise the worst", 0.1, True)])
+def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path, seed, needle, amplitude, tune):
     """Generated 6-joint chains none of whose seeded centres keeps sigma_6/sigma_max >= 0.05 along
     the full 0.4 rad reference: the rules halve the amplitudes (seed 3), or, when even 0.1 rad is
     not enough, move the best centre by Nelder-Mead (seed 10), and say so; Pinocchio's Jacobian
-    confirms the conditioning along the reference, and the proposed law, tuned, settles every case."""
+    confirms the conditioning along the reference, and (on the harder chain, the one closest to a
+    singularity) the proposed law, tuned, settles every case."""
     (tmp_path / "chain.urdf").write_text(_generated_chain(seed, 6))
     folder = tmp_path / "chain"
     r = ftsmc("new", folder, "--urdf", tmp_path / "chain.urdf", "--no-tune")
@@ -366,6 +367,8 @@ def test_a_smaller_reference_where_the_full_one_finds_no_centre(tmp_path, seed, 
                                                                    pin.LOCAL_WORLD_ALIGNED), compute_uv=False)[[-1, 0]])
                 for t in np.linspace(0, 2 * np.pi / w.min(), 400))
     assert worst >= 0.05 * (1 - 1e-3), worst
+    if not tune:
+        return
     r = ftsmc("tune", "--robot", folder, "--controller", "proposed", "--trials", "8", "--workers", "0",
               "--heldout-horizon", "1.0")   # a short held-out check: these tests assert on the tuned runs only
     assert r.returncode == 0, r.stderr

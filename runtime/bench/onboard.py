@@ -37,9 +37,16 @@ def bench_onboard(modes: Modes, work: Path) -> dict:
     folder = work / "xarm7"
     say(f"ftsmc new of the xArm 7 ({trials} trials per controller) ...")
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "ftsmc.runtime.cli", "new", str(folder), "--urdf", str(urdf),
-                           "--name", "xarm7", "--trials", str(trials)]
-                          + (["--heldout-horizon", "1.0"] if modes.quick else []), capture_output=True, text=True)
+    cli = [sys.executable, "-m", "ftsmc.runtime.cli"]
+    if modes.quick:             # the pipeline only: the folder, then the proposed law tuned
+        proc = subprocess.run(cli + ["new", str(folder), "--urdf", str(urdf), "--name", "xarm7", "--no-tune"],
+                              capture_output=True, text=True)
+        if proc.returncode == 0:       # a budget this small may find no feasible trial: the table says so
+            subprocess.run(cli + ["tune", "--robot", str(folder), "--controller", "proposed", "--trials",
+                                  str(trials), "--heldout-horizon", "1.0"], capture_output=True, text=True)
+    else:
+        proc = subprocess.run(cli + ["new", str(folder), "--urdf", str(urdf), "--name", "xarm7", "--trials",
+                                     str(trials)], capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         return not_measured(f"ftsmc new failed: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}")
@@ -71,11 +78,15 @@ def section(res: dict) -> list[str]:
         return L + [f"Not measured: {ob.get('not_measured', 'not run')}.", ""]
     L += [f"`ftsmc new` of the xArm 7 as example-robot-data ships it (`{ob['urdf']}`, {ob['joints']} joints): "
           f"derivation with every controller and the baked dynamics, the scenario by SPEC §11's rules, and "
-          f"{ob['trials']} tuning trials for each of the seven controllers of SPEC §6 on a 2-worker Dask "
-          f"cluster: **{ob['new_s']:.0f} s** wall time (goal: under {GOAL_S:.0f} s"
+          + (f"{ob['trials']} tuning trials of the proposed law only (`--quick`: `ftsmc new --no-tune`, then "
+             f"`ftsmc tune --controller proposed`)" if ob["quick"] else
+             f"{ob['trials']} tuning trials for each of the seven controllers of SPEC §6")
+          + f" on a 2-worker Dask cluster: **{ob['new_s']:.0f} s** wall time (goal: under {GOAL_S:.0f} s"
           + (", not judged in a --quick run" if ob["quick"] else "") + ").", "",
           "| controller | tuned | worst settling (s) | peak / limit | tuning (s) |", "|---|---|---:|---:|---:|"]
     for cid, c in ob["controllers"].items():
-        L.append(f"| {cid} | yes | {c['settling_s']:.3g} | {c['peak_share']:.0%} | {c['seconds']:.0f} |" if c["tuned"]
-                 else f"| {cid} | no feasible trial within the budget | | | |")
+        if c["tuned"]:
+            L.append(f"| {cid} | yes | {c['settling_s']:.3g} | {c['peak_share']:.0%} | {c['seconds']:.0f} |")
+        elif not ob["quick"] or cid == "proposed":
+            L.append(f"| {cid} | no feasible trial within the budget | | | |")
     return L + [""]
