@@ -8,10 +8,9 @@ at all (runtime.files).
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 import shutil
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 from .. import files, scenario
