@@ -108,6 +108,20 @@ static int plant_period(int k, double h, int sub, double *q, double *dq, const d
     return 0;
 }
 
+/* The lumped disturbance the log holds: q''_true at (q, dq, applied + td) minus q''_nominal at
+ * (q, dq, cmd), the command the controller's observer saw (f0 without friction). */
+static int lumped(const double *q, const double *dq, const double *applied, const double *cmd, const double *td,
+                  const double *p_nom, const double *p_plant, const double *p_fric, double *D) {
+    double tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    int i;
+    memset(zero_f, 0, sizeof zero_f);
+    zero_f[NQ] = 1.0;                       /* vs: any positive value; Fc = Fv = 0 */
+    for (i = 0; i < NQ; ++i) tt[i] = applied[i] + td[i];
+    if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, cmd, p_nom, zero_f, a_nom)) return 1;
+    for (i = 0; i < NQ; ++i) D[i] = a_true[i] - a_nom[i];
+    return 0;
+}
+
 /* The world vector of ftsmc.runtime.sensing.Drive.packed (SPEC §13). */
 enum { W_DIFF, W_ALPHA, W_DELAY, W_SUB, W_NOISE, W_EHALF, W_EFULL, W_LAG, W_HEAD };
 
@@ -135,7 +149,7 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
                       const double *q0, const double *dq0, int Kr, const double *ref, int Kd, const double *dist, double *log,
                       const double *world, const double *noise, double *dline, const double *ref_tab) {
     double q[NQ], dq[NQ], qd[NQ], dqd[NQ], ddqd[NQ], x[NX > 0 ? NX : 1], xn[NX > 0 ? NX : 1];
-    double tau[NQ], tau_raw[NQ], s[NQ], dhat[NQ], td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
+    double tau[NQ], tau_raw[NQ], s[NQ], dhat[NQ], td[NQ], D[NQ];
     double qm[NQ], dqm[NQ], qprev[NQ], u[NQ], ta[NQ], e[4];
     const double *enc = world + W_HEAD, *res_tau = world + W_HEAD + NQ;
     const double *arg[STEP_ARG];
@@ -145,8 +159,6 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
     int i, k, row = 0, diff = world[W_DIFF] != 0.0, delay = (int)world[W_DELAY], sub = (int)world[W_SUB];
     int lag = world[W_LAG] != 0.0;
     double alpha = world[W_ALPHA];
-    memset(zero_f, 0, sizeof zero_f);
-    zero_f[NQ] = 1.0;                       /* vs: any positive value; Fc = Fv = 0 */
     memcpy(q, q0, sizeof q);
     memcpy(dq, dq0, sizeof dq);
     memcpy(dqm, dq0, sizeof dqm);           /* the velocity filter starts at q'(0) */
@@ -189,9 +201,7 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
         if (k % log_every == 0) {
             double *r = log + (long)row * NCOLS;
             const double *applied = lag ? ta : u;
-            for (i = 0; i < NQ; ++i) tt[i] = applied[i] + td[i];
-            if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, tau, p_nom, zero_f, a_nom))
-                return 1 + k;
+            if (lumped(q, dq, applied, tau, td, p_nom, p_plant, p_fric, D)) return 1 + k;
             r[0] = t;
             for (i = 0; i < NQ; ++i) {
                 r[1 + i] = q[i];
@@ -199,7 +209,7 @@ int ftsmc_closed_loop(int n_steps, int log_every, double h, const double *p_ctrl
                 r[1 + 2 * NQ + i] = qd[i];
                 r[1 + 3 * NQ + i] = applied[i];
                 r[1 + 4 * NQ + i] = s[i];
-                r[1 + 5 * NQ + i] = a_true[i] - a_nom[i];
+                r[1 + 5 * NQ + i] = D[i];
                 r[1 + 6 * NQ + i] = dhat[i];
 #if K3_INDEX >= 0
                 r[1 + 7 * NQ + i] = x[K3_INDEX + i];
@@ -228,15 +238,9 @@ void ftsmc_reference(int k, double h, int Kr, const double *ref, double *qd, dou
  * q''_nominal at (q, dq, cmd), the command the controller's observer saw. */
 int ftsmc_lumped(int k, double h, const double *q, const double *dq, const double *applied, const double *cmd,
                  const double *p_nom, const double *p_plant, const double *p_fric, int Kd, const double *dist, double *D) {
-    double td[NQ], tt[NQ], a_true[NQ], a_nom[NQ], zero_f[NF];
-    int i;
-    memset(zero_f, 0, sizeof zero_f);
-    zero_f[NQ] = 1.0;
+    double td[NQ];
     sines(Kd, dist, k * h, td, 0, 0);
-    for (i = 0; i < NQ; ++i) tt[i] = applied[i] + td[i];
-    if (forward(q, dq, tt, p_plant, p_fric, a_true) || forward(q, dq, cmd, p_nom, zero_f, a_nom)) return 1;
-    for (i = 0; i < NQ; ++i) D[i] = a_true[i] - a_nom[i];
-    return 0;
+    return lumped(q, dq, applied, cmd, td, p_nom, p_plant, p_fric, D);
 }
 
 /* One period [k h, (k + 1) h) of the true plant with u held: the closed loop's own plant_period
