@@ -45,10 +45,12 @@ SPACE = {
     "ftdo": {**_SURF, **_REACH, "k3": (5.0, 500.0), "k_obs": (0.25, 4.0)},
     "sto": {**_SURF, **_REACH, "k3": (5.0, 500.0), "k1": (5.0, 100.0)},
     "ndo": {**_SURF, **_REACH, "L": (10.0, 2000.0)},
-    "nftsmc": {"d1": (0.2, 5.0), "d2": (0.05, 1.0), "ks": (1.0, 100.0), "kw": (0.5, 100.0)},
-    "ftntsmc": {"beta": (0.5, 20.0), **_REACH, "kw": (0.1, 100.0)},
-    "ntsmc": {"beta": (0.5, 20.0), "kw": (0.5, 100.0)},
+    "nftsmc": {"d1": (0.2, 5.0), "d2": (0.05, 1.0), "ks": (1.0, 300.0), "kw": (0.05, 100.0)},
+    "ftntsmc": {"beta": (0.5, 50.0), **_REACH, "kw": (0.05, 100.0)},
+    "ntsmc": {"beta": (0.5, 50.0), "kw": (0.05, 100.0)},
 }
+# The sign laws' ranges reach down to kw = 0.05 and up to ks = 300, beta = 50 (issue 25: on the
+# Panda and the xArm 7 the narrower ranges found no feasible point; runtime.switching says why).
 
 
 class TuneError(ValueError):
