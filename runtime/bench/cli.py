@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .. import files, robot as robot_mod
 from .. import scenario as scenario_mod
+from . import iiwa
 from ..build import compiler, generated_dir, manifest, verified
 from .campaign import bench_campaign
 from .onboard import bench_onboard
@@ -15,7 +16,7 @@ from .derive_all import bench_derive
 from .derivatives import bench_derivatives
 from .growth import bench_growth
 from .forward import bench_forward
-from .harness import Modes, not_measured, say
+from .harness import Modes, Skip, not_measured, say
 from .loop import bench_compare, bench_loop
 from .machine import machine
 from .report import goals, markdown, old_firmware_section
@@ -40,6 +41,19 @@ def bench_firmware(modes: Modes, enabled: bool) -> tuple[dict, str | None]:
     except Exception as e:          # a missing toolchain or a failing build: recorded, never fatal
         return not_measured(str(e).splitlines()[0] if str(e) else type(e).__name__), None
     return fig, section
+
+
+def bench_iiwa(res: dict, work: Path) -> list:
+    """[the iiwa's folder made in ``work``] for the robot groups, or [] with the reason in
+    ``res["iiwa"]`` (pybullet not installed, ftsmc new failed)."""
+    try:
+        folder = iiwa.make_folder(work)
+    except Skip as e:
+        res["iiwa"] = not_measured(str(e))
+        say(f"iiwa: {e}")
+        return []
+    res["iiwa"] = {"urdf": iiwa.URDF, "folder": "made by ftsmc new --no-tune in the bench's temporary folder"}
+    return [str(folder)]
 
 
 def check_generated() -> int:
@@ -81,10 +95,11 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
         res["derive_s"], res["code_size"], folders = bench_derive(modes, work)
         folders[CTRL_MODEL] = generated_dir()                 # n = 2: the committed generated code
         res["fd_ns"], res["fd_check"], res["fd_ops"], res["notes"] = bench_forward(modes, folders, pinocchio, work)
-        rob = bench_robots(modes, pinocchio, work, robots)
-        res.update(bench_derivatives(modes, pinocchio, work, robots), growth=bench_growth(modes, pinocchio, work))
-    from .operations import bench_operations          # lazily: `python -m` of that module imports this one
-    res["ops"] = bench_operations(robots)
+        measured_robots = list(robots) + bench_iiwa(res, work)
+        rob = bench_robots(modes, pinocchio, work, measured_robots)
+        res.update(bench_derivatives(modes, pinocchio, work, measured_robots), growth=bench_growth(modes, pinocchio, work))
+        from .operations import bench_operations      # lazily: `python -m` of that module imports this one
+        res["ops"] = bench_operations(measured_robots)
     res["fd_ns"].update(rob["fd_ns"])
     res["derive_s"].update(rob["derive_s"])
     res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]

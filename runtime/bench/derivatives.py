@@ -4,7 +4,10 @@
 (``ftsmc``, parameters as inputs) and ``<robot>_baked_dforward`` (``ftsmc_baked``), Pinocchio's
 C++ ``computeABADerivatives`` (``pinocchio_cxx``, :mod:`.pinocchio_chain`) and the same on CasADi SX
 with the parameters as symbols (``pinocchio_casadi``) and as constants
-(``pinocchio_casadi_baked``, :mod:`.pinocchio_casadi`). ``did_ns.<robot>``: dtau/d(q, q', a) —
+(``pinocchio_casadi_baked``, :mod:`.pinocchio_casadi`), and the naive route (issue 26): CasADi's
+``jacobian`` of the generated forward function itself (``casadi_jacobian``: of
+``<robot>_dynamics_forward``, ``casadi_jacobian_baked``: of ``<robot>_baked_forward``), generated
+with the same options. ``did_ns.<robot>``: dtau/d(q, q', a) —
 ``<robot>_dynamics_dinverse``, ``<robot>_baked_dinverse`` and ``computeRNEADerivatives`` in the same
 four forms. Friction Fc tanh(q'/vs) + Fv q' is part of every forward contender. All are evaluated
 at the values the default set bakes in (the URDF's), checked pairwise on random states (the
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from ..build import BuildError
@@ -58,6 +62,18 @@ class _Pin:
         return self.pin.sampler(self.which, list(inputs) + ([self.pf] if self.which == "dforward" else []), sample_s)
 
 
+def naive_jacobian(f: ca.Function, n: int, name: str) -> ca.Function:
+    """q'' and d q''/d(q, q', tau) by CasADi's ``jacobian`` of the SX forward function ``f``
+    (inputs q, q', tau and any parameters; the outputs of a dforward function, cse as derive-all)."""
+    ins = [ca.SX.sym(f.name_in(k), f.size1_in(k)) for k in range(f.n_in())]
+    ddq = f(*ins)
+    if isinstance(ddq, (list, tuple)):
+        ddq = ddq[0]
+    outs = [ddq] + [ca.densify(ca.jacobian(ddq, x)) for x in ins[:3]]          # dense, as the C of dforward
+    return ca.Function(name, ins, outs, [f.name_in(k) for k in range(f.n_in())],
+                       ["ddq", "ddq_dq", "ddq_ddq", "ddq_dtau"], {"cse": True})
+
+
 def contenders(robot: str, pin_choice: str, work: Path) -> tuple[dict, dict, dict]:
     """Per kind (dfd, did): {name: contender}, {name: not_measured figure}, {name: SX instructions}."""
     model = model_entry(robot)
@@ -81,11 +97,19 @@ def contenders(robot: str, pin_choice: str, work: Path) -> tuple[dict, dict, dic
             got[kind]["pinocchio_cxx"] = _Pin(_pinocchio(chain, gravity, p, fidx, pin_choice), which, pf)
         except (Skip, BuildError, OSError, ValueError) as e:
             skipped[kind]["pinocchio_cxx"] = not_measured(str(e).splitlines()[0])
+    for label, suffix, extra in (("casadi_jacobian", "dynamics_forward", params["dfd"]),
+                                 ("casadi_jacobian_baked", "baked_forward", [])):
+        if entry_of(robot, suffix) is None:
+            skipped["dfd"][label] = not_measured(f"no {name}_{suffix} in its manifest")
+            continue
+        f = naive_jacobian(robot_of(robot).folder.casadi(f"{name}_{suffix}"), n, f"jac_{name}_{suffix}")
+        timed = TimedC(codegen_c(f, work / "bench-src" / f.name()), f.name(), sizes["dfd"])
+        got["dfd"][label], ops["dfd"][label] = _C(timed, extra), int(f.n_instructions())
     try:
         funcs = pinocchio_functions(model, p, pin_choice, work)
         for suffix, baked in (("", False), ("_baked", True)):
-            made = {"dfd": pinocchio_casadi.dforward(funcs, n, f"pinsx_{robot}_dfd{suffix}", fidx, pf if baked else None),
-                    "did": pinocchio_casadi.dinverse(funcs, n, f"pinsx_{robot}_did{suffix}", baked)}
+            made = {"dfd": pinocchio_casadi.dforward(funcs, n, f"pinsx_{name}_dfd{suffix}", fidx, pf if baked else None),
+                    "did": pinocchio_casadi.dinverse(funcs, n, f"pinsx_{name}_did{suffix}", baked)}
             for kind, f in made.items():
                 timed = TimedC(codegen_c(f, work / "bench-src" / f.name()), f.name(), sizes[kind])
                 got[kind][f"pinocchio_casadi{suffix}"] = _C(timed, [] if baked else params[kind])

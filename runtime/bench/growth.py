@@ -5,8 +5,12 @@ or z, every fourth joint prismatic, physically consistent random inertias), read
 URDF reader. Per n, the CasADi SX instruction counts of the forward dynamics with the parameters as
 inputs and baked: the composite-rigid-body solve (``crba``: N in O(n^2), an O(n^3) LDL^T), the
 articulated-body recursion (``aba``, O(n)), the form derive-all generates (``ftsmc``: the one with
-fewer instructions) and Pinocchio's ``aba`` on SX (``pinocchio_casadi``, :mod:`.pinocchio_casadi`).
-``exponent``: the slope of log(count) against log(n) between the two largest chains.
+fewer instructions) and Pinocchio's ``aba`` on SX (``pinocchio_casadi``, :mod:`.pinocchio_casadi`);
+and (issue 26) of the derivatives q'', dq''/d(q, q', tau) as derive-all generates them
+(``dforward``: the analytic route of :mod:`ftsmc.derive.derivatives`). ``exponent``: the slope of
+log(count) against log(n) between the two largest chains; ``fit``: the least-squares slope over
+every chain of n >= 4 (:func:`fitted_exponent`). The baked functions of each chain are kept
+(``functions``) for the instruction-cache measurement of :mod:`.knee`.
 """
 from __future__ import annotations
 
@@ -51,19 +55,45 @@ def chain_urdf(n: int, rng) -> str:
     return f'<?xml version="1.0"?><robot name="chain{n}">{"".join(links + joints)}</robot>'
 
 
-def counts(robot) -> dict:
-    """Instruction counts of the forward dynamics of one RobotModel in each of derive-all's forms."""
+FIT_FROM = 4                     # the least-squares exponent uses the chains of n >= FIT_FROM
+
+
+def counts(robot, functions: dict | None = None, derivatives: bool = True) -> dict:
+    """Instruction counts of the forward dynamics of one RobotModel in each of derive-all's forms
+    and (``derivatives``) of its dforward, parameters as inputs and baked. ``functions``, if
+    given, receives the baked CasADi Functions (``forward``: the generated form, ``dforward``)."""
     from ftsmc.derive.baked import bake, parameter_values
     from ftsmc.derive.bridge import to_casadi
+    from ftsmc.derive.derivatives import dforward_spec
     from ftsmc.derive.functions import forward_spec
     vals = parameter_values(robot)
-    out = {}
+    out, baked = {}, {}
     for form in ("crba", "aba"):
         spec = forward_spec(robot, form=form)
         out[form] = int(to_casadi(spec).n_instructions())
-        out[f"{form}_baked"] = int(to_casadi(bake(spec, vals, spec.name + "_baked")).n_instructions())
+        baked[form] = to_casadi(bake(spec, vals, spec.name + "_baked"))
+        out[f"{form}_baked"] = int(baked[form].n_instructions())
     out["ftsmc"], out["ftsmc_baked"] = min(out["crba"], out["aba"]), min(out["crba_baked"], out["aba_baked"])
+    if functions is not None:
+        functions["forward"] = baked["crba" if out["crba_baked"] <= out["aba_baked"] else "aba"]
+    if derivatives:
+        spec = dforward_spec(robot)
+        out["dforward"] = int(to_casadi(spec).n_instructions())
+        f = to_casadi(bake(spec, vals, spec.name + "_baked"))
+        out["dforward_baked"] = int(f.n_instructions())
+        if functions is not None:
+            functions["dforward"] = f
     return out
+
+
+def fitted_exponent(ns, values, from_n: int = FIT_FROM) -> float | None:
+    """Least-squares slope of log(value) over log(n) for the sizes n >= ``from_n`` (None with
+    fewer than two such sizes or a missing value)."""
+    pts = [(math.log(n), math.log(v)) for n, v in zip(ns, values) if n >= from_n and v]
+    if len(pts) < 2 or any(v is None for n, v in zip(ns, values) if n >= from_n):
+        return None
+    x, y = np.array(pts).T
+    return float(np.polyfit(x, y, 1)[0])
 
 
 def pinocchio_counts(robot, work: Path) -> dict:
@@ -78,12 +108,13 @@ def pinocchio_counts(robot, work: Path) -> dict:
 
 
 def bench_growth(modes: Modes, pin_choice: str, work: Path) -> dict:
-    """``growth``: {"n": sizes, "counts": {form: [count per n]}, "exponent": {form: slope}} (and
-    ``pinocchio_casadi``: not_measured with the reason when Pinocchio on SX is not available)."""
+    """``growth``: {"n": sizes, "counts": {form: [count per n]}, "exponent": {form: slope},
+    "fit": {form: least-squares slope}} (and ``pinocchio_casadi``: not_measured with the reason when
+    Pinocchio on SX is not available); ``functions`` (not JSON): {n: baked CasADi Functions}."""
     from ftsmc.derive.robots import from_urdf
     sizes = QUICK_SIZES if modes.quick else SIZES
     rng = np.random.default_rng(19)
-    rows, skipped = [], None
+    rows, skipped, functions = [], None, {}
     try:
         cxx_allowed(pin_choice)
     except Skip as e:
@@ -92,7 +123,8 @@ def bench_growth(modes: Modes, pin_choice: str, work: Path) -> dict:
         path = Path(work) / f"growth-chain{n}.urdf"
         path.write_text(chain_urdf(n, rng))
         robot = from_urdf(path)
-        rows.append(counts(robot))
+        functions[n] = {}
+        rows.append(counts(robot, functions[n]))
         if skipped is None:
             try:
                 rows[-1].update(pinocchio_counts(robot, work))
@@ -103,7 +135,8 @@ def bench_growth(modes: Modes, pin_choice: str, work: Path) -> dict:
     table = {k: [r.get(k) for r in rows] for k in keys}
     a, b = sizes[-2], sizes[-1]
     exponent = {k: math.log(v[-1] / v[-2]) / math.log(b / a) for k, v in table.items() if None not in v[-2:]}
-    out = {"n": list(sizes), "counts": table, "exponent": exponent}
+    fit = {k: e for k, v in table.items() if (e := fitted_exponent(sizes, v)) is not None}
+    out = {"n": list(sizes), "counts": table, "exponent": exponent, "fit": fit, "functions": functions}
     if skipped is not None:
         out["pinocchio_casadi"] = not_measured(skipped)
     return out

@@ -69,7 +69,7 @@ def forward_peers(robot: str, fe: dict, fidx, p_arm, pin_choice: str, work: Path
     order, ``p_arm``: the inertias of Pinocchio's model when nothing is baked)."""
     model = model_entry(robot)
     n = len(model["chain"])
-    name = robot_of(robot).name
+    name = rn = robot_of(robot).name              # C symbols: the model name (a --robot DIR is a path)
     out = Peers()
     try:
         out.values = baked_values(robot, fe)
@@ -82,9 +82,9 @@ def forward_peers(robot: str, fe: dict, fidx, p_arm, pin_choice: str, work: Path
         out.skipped["ftsmc_baked"] = not_measured(str(e) if isinstance(e, Skip) else f"no {e} in the manifest")
     try:
         funcs = pinocchio_functions(model, out.values[0] if out.values else p_arm, pin_choice, work)
-        fs = {"pinocchio_casadi": pinocchio_casadi.forward(funcs, n, f"pinsx_{robot}_aba", fidx)}
+        fs = {"pinocchio_casadi": pinocchio_casadi.forward(funcs, n, f"pinsx_{rn}_aba", fidx)}
         if out.values:
-            fs["pinocchio_casadi_baked"] = pinocchio_casadi.forward(funcs, n, f"pinsx_{robot}_aba_baked", fidx,
+            fs["pinocchio_casadi_baked"] = pinocchio_casadi.forward(funcs, n, f"pinsx_{rn}_aba_baked", fidx,
                                                                      out.values[1])
         for name, f in fs.items():
             out.ops[name] = int(f.n_instructions())

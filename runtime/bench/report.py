@@ -167,7 +167,7 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
           "| arms | wall time (s) | C files | C lines | C bytes | forward-dynamics C lines |",
           "|---|---:|---:|---:|---:|---:|"]
     for key, fig in res["derive_s"].items():
-        if key in ROBOTS:                                 # in section 5
+        if key in ROBOTS or key in res.get("robot_check", {}):     # URDF robots: in section 5
             continue
         cs = res["code_size"].get(key, {})
         label = "default set (arm2pm + 7 controllers, arm3dm)" if key == "default" else f"`--arm {key[1:]}:dm`"

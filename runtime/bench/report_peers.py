@@ -3,12 +3,14 @@ derivatives, and the BENCHMARKS.md section of :mod:`.peers`, :mod:`.derivatives`
 :mod:`.growth`, with one sentence per missed goal saying by how much and what the figures show."""
 from __future__ import annotations
 
+from . import growth
 from .harness import measured
 from .report_robots import _fmt, _ratio
 from .robots import ROBOTS
 
 GOALS = {"baked_vs_pinocchio_casadi": 0.8, "baked_vs_pinocchio": 8.0, "runtime_vs_pinocchio_casadi": 1.0,
          "dfd_vs_pinocchio": 2.0}
+GROWTH_SLACK = 0.05      # a fitted exponent within this of the bound counts as that order (rounding of the fit)
 
 
 def _goal_specs(r: str):
@@ -60,8 +62,10 @@ def _why(res: dict, key: str, v: dict) -> str:
 def section(res: dict) -> list[str]:
     """``## 7. Dynamics for optimal control`` of BENCHMARKS.md."""
     fd, dfd, did = res.get("fd_ns", {}), res.get("dfd_ns", {}), res.get("did_ns", {})
+    robots = list(ROBOTS) + [k for k in {**fd, **dfd} if k not in ROBOTS and k in dfd]   # the iiwa, --robot DIR
     L = ["## 7. Dynamics for optimal control (issue 19): baked, derivatives, Pinocchio on CasADi", "",
-         "The shipped UR5 and Panda. **ftsmc** is the generated `<robot>_dynamics_forward` (parameters as inputs), "
+         "The shipped UR5 and Panda, the iiwa (pybullet's URDF, a folder made by `ftsmc new --no-tune` in the "
+         "bench's temporary folder) and any `--robot DIR`. **ftsmc** is the generated `<robot>_dynamics_forward` (parameters as inputs), "
          "**ftsmc baked** `<robot>_baked_forward` (URDF parameters folded in); **Pinocchio on CasADi** is "
          "Pinocchio's `aba` instantiated on `casadi::SX` in C++ (`runtime/csrc/bench_pinocchio_casadi.cpp`, pin "
          "and casadi wheels), generated with derive-all's codegen options, with symbolic inertias and with the "
@@ -69,21 +73,26 @@ def section(res: dict) -> list[str]:
          "Fastest of many 2 ms samples (bold), then median and slowest, ns per call; SX instructions in brackets.",
          "", "| robot | ftsmc | ftsmc baked | Pinocchio on CasADi | Pinocchio on CasADi baked | Pinocchio C++ |",
          "|---|---:|---:|---:|---:|---:|"]
-    for r in ROBOTS:
+    for r in robots:
         f, ops = fd.get(r, {}), res.get("robot_ops", {}).get(r, {}).get("fd", {})
         cells = [f"{_fmt(f.get(k))}" + (f" [{ops[k]:,}]" if ops.get(k) else "")
                  for k in ("ftsmc", "ftsmc_baked", "pinocchio_casadi", "pinocchio_casadi_baked", "pinocchio_cxx")]
         L.append(f"| {r} | " + " | ".join(cells) + " |")
     L += ["", "Derivatives: `dfd` = q'' and dq''/d(q, q', tau) (`<robot>_dynamics_dforward`, `_baked_dforward`; "
           "Pinocchio's `computeABADerivatives`), `did` = dtau/d(q, q', a) (`_dinverse`; `computeRNEADerivatives`), "
-          "at the URDF's parameters, every contender checked against the others before timing.", "",
-          "| robot | derivatives | ftsmc | ftsmc baked | Pinocchio on CasADi | Pinocchio on CasADi baked | Pinocchio C++ |",
-          "|---|---|---:|---:|---:|---:|---:|"]
-    for r in ROBOTS:
+          "at the URDF's parameters, every contender checked against the others before timing. **CasADi jacobian**: "
+          "the naive route, CasADi's `jacobian` of the generated forward function itself (of "
+          "`<robot>_dynamics_forward`, baked: of `<robot>_baked_forward`), same codegen options.", "",
+          "| robot | derivatives | ftsmc | ftsmc baked | Pinocchio on CasADi | Pinocchio on CasADi baked | Pinocchio C++ "
+          "| CasADi jacobian | CasADi jacobian baked |",
+          "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in robots:
         for kind, figs in (("dfd", dfd.get(r, {})), ("did", did.get(r, {}))):
             ops = res.get("dfd_ops", {}).get(r, {}).get(kind, {})
-            cells = [f"{_fmt(figs.get(k))}" + (f" [{ops[k]:,}]" if ops.get(k) else "")
-                     for k in ("ftsmc", "ftsmc_baked", "pinocchio_casadi", "pinocchio_casadi_baked", "pinocchio_cxx")]
+            cells = [("–" if kind == "did" and k.startswith("casadi_jacobian") else f"{_fmt(figs.get(k))}")
+                     + (f" [{ops[k]:,}]" if ops.get(k) else "")
+                     for k in ("ftsmc", "ftsmc_baked", "pinocchio_casadi", "pinocchio_casadi_baked", "pinocchio_cxx",
+                               "casadi_jacobian", "casadi_jacobian_baked")]
             L.append(f"| {r} | {kind} | " + " | ".join(cells) + " |")
     L += ["", *_growth(res.get("growth", {}))]
     g = res.get("goals", {})
@@ -102,16 +111,41 @@ def _growth(gr: dict) -> list[str]:
               ("ftsmc", "**generated** (the form with fewer instructions)"),
               ("pinocchio_casadi", "Pinocchio `aba` on CasADi"), ("crba_baked", "composite-rigid-body, baked"),
               ("aba_baked", "articulated-body, baked"), ("ftsmc_baked", "**generated, baked**"),
-              ("pinocchio_casadi_baked", "Pinocchio `aba` on CasADi, baked"))
-    L = ["Growth with the number of joints: SX instructions of the forward dynamics on random chains "
-         "(`runtime/bench/growth.py`: rotated origins, axes along x/y/z, every fourth joint prismatic); "
-         "the last column is the slope of log(count) over log(n) between the two largest chains.", "",
-         "| form | " + " | ".join(f"n = {n}" for n in ns) + " | growth exponent |", "|---|" + "---:|" * (len(ns) + 1)]
+              ("pinocchio_casadi_baked", "Pinocchio `aba` on CasADi, baked"),
+              ("dforward", "**derivatives** q'', dq''/d(q, q', τ) (generated `dforward`)"),
+              ("dforward_baked", "**derivatives, baked** (generated `baked_dforward`)"))
+    fit = gr.get("fit", {})
+    L = ["Growth with the number of joints: SX instructions of the forward dynamics and of its derivatives "
+         "on random chains (`runtime/bench/growth.py`: rotated origins, axes along x/y/z, every fourth joint "
+         "prismatic); growth exponent: the slope of log(count) over log(n) between the two largest chains; "
+         f"fitted: the least-squares slope over every chain of n ≥ {growth.FIT_FROM}.", "",
+         "| form | " + " | ".join(f"n = {n}" for n in ns) + " | growth exponent | fitted exponent |",
+         "|---|" + "---:|" * (len(ns) + 2)]
     for key, label in labels:
         if key in c:
-            e = gr["exponent"].get(key)
+            e, f = gr["exponent"].get(key), fit.get(key)
             L.append(f"| {label} | " + " | ".join("–" if x is None else f"{x:,}" for x in c[key]) +
-                     f" | {'' if e is None else f'{e:.2f}'} |")
+                     f" | {'' if e is None else f'{e:.2f}'} | {'' if f is None else f'{f:.2f}'} |")
     if "pinocchio_casadi" in gr and not measured(gr["pinocchio_casadi"]):
         L.append(f"\nPinocchio on CasADi: {gr['pinocchio_casadi']['not_measured']}.")
+    L += _growth_verdict(gr)
     return L + [""]
+
+
+def _growth_verdict(gr: dict) -> list[str]:
+    """Issue 26 item 4: the forward form O(n), the derivatives O(n^2) at most, as measured."""
+    fit = gr.get("fit", {})
+    out = []
+    for key, what, bound in (("ftsmc_baked", "the generated forward dynamics (baked)", 1),
+                             ("dforward_baked", "its derivatives (baked)", 2)):
+        e = fit.get(key)
+        if e is None:
+            continue
+        held = e <= bound + GROWTH_SLACK
+        out.append(f"- {what}: fitted exponent {e:.2f}, " + (f"within O(n^{bound})" if held else
+                   f"**above O(n^{bound})** by {e - bound:.2f} in the exponent"))
+    if fit.get("dforward_baked", 0) > 2 + GROWTH_SLACK:
+        out.append("- Why the derivatives grow faster than n²: dq''/d(q, q') = −N⁻¹ ∂RNEA/∂(q, q') is a dense "
+                   "n × 2n product with N⁻¹ applied column by column to an LDLᵀ factor (n³ work for n columns), "
+                   "on top of the n² entries of ∂RNEA.")
+    return ["", "Issue 26, item 4 (from these counts):", "", *out] if out else []

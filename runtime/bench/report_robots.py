@@ -83,8 +83,9 @@ def section(res: dict) -> list[str]:
     fd, idn, d = res.get("fd_ns", {}), res.get("id_ns", {}), res.get("derive_s", {})
     chk, ops, g = res.get("robot_check", {}), res.get("robot_ops", {}), res.get("goals", {})
     L = ["## 5. Robots from URDF (issue 9): dynamics ns per call", "",
-         "The shipped UR5 and Franka Panda (7 arm joints, fingers locked; robot folders `robots/<name>`) and any "
-         "folder given with `--robot DIR`. Contenders: "
+         "The shipped UR5 and Franka Panda (7 arm joints, fingers locked; robot folders `robots/<name>`), the KUKA "
+         "iiwa (pybullet's `kuka_iiwa/model.urdf`, made by `ftsmc new --no-tune` in the bench's temporary folder, "
+         "never shipped) and any folder given with `--robot DIR`. Contenders: "
          "**ftsmc generated** (`<robot>_dynamics_forward` / `_inverse`); a recursive ABA / RNEA written in "
          "CasADi SX from the manifest's kinematic chain (`runtime/bench/spatial.py`, Featherstone's spatial "
          "algebra, same codegen options, `-O2`); Pinocchio's C++ `aba` / `rnea` on the same chain and "

@@ -104,8 +104,9 @@ def bench_robot(modes: Modes, robot: str, pin_choice: str, work: Path):
 
     ours_f = TimedC(source_of(robot, fe), fe["files"]["double"]["symbol"], [n])
     ours_i = TimedC(source_of(robot, ie), ie["files"]["double"]["symbol"], [n])
-    f_aba = spatial.aba(chain, gravity, f"bench_{robot}_aba", fidx)
-    f_rnea = spatial.rnea(chain, gravity, f"bench_{robot}_rnea")
+    rn = robot_of(robot).name                      # C symbols: the model name (a --robot DIR is a path)
+    f_aba = spatial.aba(chain, gravity, f"bench_{rn}_aba", fidx)
+    f_rnea = spatial.rnea(chain, gravity, f"bench_{rn}_rnea")
     ops["fd"]["casadi_recursive"], ops["id"]["casadi_recursive"] = int(f_aba.n_instructions()), int(f_rnea.n_instructions())
     rec_f = TimedC(codegen_c(f_aba, work / "bench-src" / f_aba.name()), f_aba.name(), [n])
     rec_i = TimedC(codegen_c(f_rnea, work / "bench-src" / f_rnea.name()), f_rnea.name(), [n])
@@ -180,10 +181,10 @@ def bench_derive_robot(modes: Modes, robot: str, work: Path) -> dict:
     path = urdf_path(robot)
     chain_flags = (["--tip", model["tip"]] if model.get("tip") else []) + \
         [a for joint, value in model.get("locked", {}).items() for a in ("--lock", f"{joint}={value!r}")]
-    samples = []
+    samples, rn = [], robot_of(robot).name
     for rep in range(modes.derive_repeats):
-        out = work / f"derive-{robot}-{rep}"
-        cmd = derive_cmd() + ["--urdf", str(path), "--name", robot, *chain_flags, *CONTROLLERS_FLAG,
+        out = work / f"derive-{rn}-{rep}"
+        cmd = derive_cmd() + ["--urdf", str(path), "--name", rn, *chain_flags, *CONTROLLERS_FLAG,
                               "--out", str(out), "--quiet"]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)
