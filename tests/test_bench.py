@@ -90,6 +90,10 @@ QUICK_KEYS = ("fd_ns.n2.ftsmc", "fd_ns.n2.casadi_recursive", "fd_ns.n2.pinocchio
               *(f"{kind}.{robot}.{who}" for robot in ("ur5", "panda") for kind in ("dfd_ns", "did_ns")
                 for who in ("ftsmc", "ftsmc_baked", "pinocchio_cxx")),
               "growth.counts.ftsmc", "growth.counts.crba", "growth.counts.aba", "growth.exponent.ftsmc",
+              "growth.counts.dforward_baked", "growth.fit.dforward_baked", "knee.points", "knee.sincos_ns",   # issue 26
+              "ops.iiwa.baked_dforward", "fd_ns.iiwa.ftsmc_baked", "dfd_ns.iiwa.casadi_jacobian_baked",
+              "dfd_ns.ur5.casadi_jacobian", "goals.limit_knee", "goals.limit_dfd_iiwa_baked_vs_jacobian",
+              "goals.limit_derive_iiwa_s", "machine.cpu_mhz", "wall_s",
               "goals.fd_ur5_baked_vs_pinocchio_casadi", "goals.dfd_panda_vs_pinocchio",
               "onboard.new_s", "onboard.controllers.proposed", "goals.new_7_joint_arm_s") + (
     ("campaign.runs_per_s.w1", "campaign.runs_per_s.w2", "campaign.overhead")
@@ -156,7 +160,7 @@ def test_quick_run_reports_every_key(tmp_path):
     text = md.read_text()
     for heading in ("## Machine", "## Goals", "## 1. Forward dynamics", "## 2. Controller step",
                     "## 3. Closed loop", "## 4. `derive-all`", "## 5. Robots from URDF", "## 6. Campaigns on Dask",
-                    "## 7. Dynamics for optimal control", "## 8. A robot of one's own", "## 9. Operation counts",
+                    "## 7. Dynamics for optimal control", "## 8. A robot of one's own", "## 9. Operation counts", "## 10. The dynamics' limit",
                     "## Firmware (Cortex-M4F, QEMU mps2-an386)"):
         assert heading in text
 

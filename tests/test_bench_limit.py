@@ -104,3 +104,41 @@ def test_growth_exponent_is_the_least_squares_slope(tmp_path):
     assert growth.fitted_exponent(ns, [7.0 * n ** 2.3 for n in ns]) == pytest.approx(2.3, rel=1e-9)
     assert growth.fitted_exponent([2, 4, 8], [1, 10, 40], from_n=4) == pytest.approx(2.0, rel=1e-12)
     assert growth.fitted_exponent([2, 4], [5, 9]) is None                  # one size at n >= 4
+
+
+def test_knee_finder_finds_a_known_knee():
+    """Two levels with 5% noise and a step of 2x between 40 and 50 KB: the knee is found there."""
+    from ftsmc.runtime.bench.knee import find_knee
+    rng = np.random.default_rng(7)
+    sizes = np.array([3, 6, 10, 15, 22, 30, 40, 50, 70, 100, 140, 200, 300], float)
+    values = np.where(sizes < 45, 0.1, 0.2) * rng.uniform(0.95, 1.05, sizes.size)
+    k = find_knee(sizes, values)
+    assert k["found"] and (k["below"], k["above"]) == (40, 50) and k["knee"] == pytest.approx(math.sqrt(2000))
+    assert 1.8 < k["jump"] < 2.2
+    order = rng.permutation(sizes.size)                         # the order of the points does not matter
+    assert find_knee(sizes[order], values[order]) == k
+    flat = find_knee(sizes, 0.1 * rng.uniform(0.95, 1.05, sizes.size))
+    assert flat is not None and not flat["found"] and flat["jump"] < 1.3
+    assert find_knee([1, 2, 3], [1, 1, 2]) is None
+
+
+def test_knee_points_take_the_sincos_time_off(tmp_path):
+    """A point's ns per operation: (ns - trig/2 x the sin/cos pair) / (arithmetic - trig)."""
+    from ftsmc.runtime.bench import knee
+    c = {"n_instructions": 120, "arithmetic": 100, "trig": 10}
+    p = knee._point("f", c, 4096, 200.0, 8.0, "f")
+    assert p["ns_per_op"] == pytest.approx((200 - 5 * 8) / 90)
+    fs = {}
+    (tmp_path / "c2.urdf").write_text(growth.chain_urdf(2, np.random.default_rng(2)))
+    from ftsmc.derive.robots import from_urdf
+    growth.counts(from_urdf(tmp_path / "c2.urdf"), fs)
+    pts = knee.chain_points({2: fs}, bench_modes(), tmp_path, 8.0)
+    assert {p["name"] for p in pts} == {"knee_chain2_forward", "knee_chain2_dforward"}
+    for p in pts:
+        f = fs[p["name"].split("_")[-1]]
+        assert p["n_instructions"] == f.n_instructions() and p["text"] > 0 and p["ns"] > 0
+
+
+def bench_modes():
+    from ftsmc.runtime.bench.harness import Modes
+    return Modes(True)

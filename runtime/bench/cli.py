@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import tempfile
+import time
 from pathlib import Path
 
 from .. import files, robot as robot_mod
@@ -15,6 +16,7 @@ from .onboard import bench_onboard
 from .derive_all import bench_derive
 from .derivatives import bench_derivatives
 from .growth import bench_growth
+from .knee import bench_knee
 from .forward import bench_forward
 from .harness import Modes, Skip, not_measured, say
 from .loop import bench_compare, bench_loop
@@ -85,6 +87,7 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
     """Every figure (the ``--json`` document) and the firmware Markdown section, if measured.
     ``scenario``/``overrides`` change the scenario of the controller-step and closed-loop groups;
     ``robots`` (folders made by ftsmc new) join the shipped ones in the robot groups."""
+    t0 = time.perf_counter()
     modes = Modes(quick)
     compiler()
     check_generated()
@@ -100,9 +103,10 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
         res.update(bench_derivatives(modes, pinocchio, work, measured_robots), growth=bench_growth(modes, pinocchio, work))
         from .operations import bench_operations      # lazily: `python -m` of that module imports this one
         res["ops"] = bench_operations(measured_robots)
-    res["fd_ns"].update(rob["fd_ns"])
-    res["derive_s"].update(rob["derive_s"])
-    res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]
+        res["fd_ns"].update(rob["fd_ns"])
+        res["derive_s"].update(rob["derive_s"])
+        res["id_ns"], res["robot_check"], res["robot_ops"] = rob["id_ns"], rob["robot_check"], rob["robot_ops"]
+        res["knee"] = bench_knee(modes, res, res["growth"].pop("functions", {}), work)
     res["step_ns"] = bench_steps(modes, scen)
     res["loop_s"], res["loop_check"] = bench_loop(modes, scen)
     res["compare_s"] = bench_compare(modes, scen)
@@ -110,6 +114,7 @@ def run_all(quick: bool = False, pinocchio: str = "auto", firmware: bool = True,
     with tempfile.TemporaryDirectory(prefix="ftsmc-bench-new-") as tmp:
         res["onboard"] = bench_onboard(modes, Path(tmp))
     res["firmware"], fw_section = bench_firmware(modes, firmware)
+    res["load_end"], res["wall_s"] = machine()["load_avg"], time.perf_counter() - t0
     res["goals"] = goals(res)
     return res, fw_section
 

@@ -28,13 +28,14 @@ def _first_line(cmd: list[str]) -> str | None:
 
 def machine() -> dict:
     """CPU, cores, OS and the versions of everything timed."""
-    cpu = platform.processor() or platform.machine()
+    cpu, mhz = platform.processor() or platform.machine(), None
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
+            if line.startswith("model name") and cpu == (platform.processor() or platform.machine()):
                 cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
+            elif line.startswith("cpu MHz") and mhz is None:      # the first core's clock as the kernel reports it
+                mhz = float(line.split(":", 1)[1])
+    except (OSError, ValueError):
         pass
     os_name = platform.platform()
     try:
@@ -47,5 +48,14 @@ def machine() -> dict:
             "numpy": np.__version__, "casadi": ca.__version__, "sympy": version("sympy"),
             "pinocchio": version("pin"), "cc": _first_line([cc, "--version"]),
             "cxx": _first_line([os.environ.get("CXX", "g++"), "--version"]),
-            "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE")}
+            "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"), "cpu_mhz": mhz,
+            "load_avg": _load()}
+
+
+def _load() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages when the run started (the machine is shared)."""
+    try:
+        return [float(x) for x in Path("/proc/loadavg").read_text().split()[:3]]
+    except (OSError, ValueError):
+        return None
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from . import onboard, operations, report_peers, report_robots
+from . import onboard, operations, report_limit, report_peers, report_robots
 from .harness import measured, not_measured
 from .robots import ROBOTS
 
@@ -44,6 +44,7 @@ def goals(res: dict) -> dict:
          what="derive-all --arm 6:dm (s, < 30)")
     report_robots.goals(res, goal)
     report_peers.goals(res, goal)
+    report_limit.goals(res, goal)
     camp = res.get("campaign", {})
     ok = "runs_per_s" in camp
     goal("campaign_speedup_w2", camp["speedup_w2"] if ok else None, GOALS["campaign_speedup_w2"], "higher",
@@ -91,7 +92,10 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
          f"| CPU | {m['cpu']} |", f"| cores | {m['cores']} |", f"| OS | {m['os']} |",
          f"| Python | {m['python']} |", f"| NumPy | {m['numpy']} |", f"| CasADi | {m['casadi']} |",
          f"| SymPy | {m['sympy']} |", f"| Pinocchio (pin) | {m['pinocchio'] or 'not installed'} |",
-         f"| C compiler | {m['cc']} |", f"| C++ compiler | {m['cxx']} |", ""]
+         f"| C compiler | {m['cc']} |", f"| C++ compiler | {m['cxx']} |",
+         f"| clock (`cpu MHz`, /proc/cpuinfo) | {m.get('cpu_mhz') or 'not known'} |",
+         f"| load average at start / end (1, 5, 15 min) | {_load(m.get('load_avg'))} / {_load(res.get('load_end'))} |",
+         f"| wall time of this run | {_minutes(res.get('wall_s'))} |", ""]
     if m.get("openblas_coretype"):
         L += [f"OPENBLAS_CORETYPE={m['openblas_coretype']} was set (left as is; it can slow NumPy's LAPACK calls).", ""]
 
@@ -183,6 +187,7 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
     L += onboard.section(res)
     if "ops" in res:
         L += operations.section(res["ops"])
+    L += report_limit.section(res)
 
     if fw_section:
         L += [fw_section.rstrip(), ""]
@@ -196,6 +201,14 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
         else:
             L += [f"not measured: {reason}", ""]
     return "\n".join(L).rstrip() + "\n"
+
+
+def _minutes(s) -> str:
+    return "not known" if s is None else f"{s / 60:.0f} min"
+
+
+def _load(v) -> str:
+    return "not known" if not v else ", ".join(f"{x:.1f}" for x in v)
 
 
 def _fd_discussion(res: dict) -> list[str]:
