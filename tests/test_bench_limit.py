@@ -142,3 +142,15 @@ def test_knee_points_take_the_sincos_time_off(tmp_path):
 def bench_modes():
     from ftsmc.runtime.bench.harness import Modes
     return Modes(True)
+
+
+def test_iiwa_without_pybullet_says_how_to_install(monkeypatch, tmp_path):
+    """No pybullet_data: one line naming the extra, and the bench records it instead of the iiwa."""
+    from ftsmc.runtime.bench import cli, report_limit
+    monkeypatch.setattr(iiwa.util, "find_spec", lambda name: None)
+    with pytest.raises(robots.Skip, match=r"pip install 'ftsmc\[bench\]'"):
+        iiwa.urdf()
+    res = {}
+    assert cli.bench_iiwa(res, tmp_path) == [] and res["iiwa"] == {"not_measured": iiwa.MISSING}
+    lines = report_limit.section(res)
+    assert any(line.startswith("| iiwa | – | not measured: pybullet is not installed") for line in lines)

@@ -21,7 +21,10 @@ never fails because the machine is slow), one module per thing measured:
 7. :mod:`.derivatives` — q'' and dq''/d(q, q', tau), dtau/d(q, q', a) of the URDF robots: the generated
    ``dforward``/``dinverse`` (and baked) against Pinocchio's C++ and SX derivatives;
 8. :mod:`.growth` — SX instruction counts of the forward dynamics on random chains of 2 to 16 joints;
-9. :mod:`.operations` — per generated function of the URDF robots, operations by kind and ``.text`` size.
+9. :mod:`.operations` — per generated function of the URDF robots, operations by kind and ``.text`` size;
+10. :mod:`.knee` — ns per operation against ``.text`` size and where it jumps (the instruction-cache
+    knee); the robot groups also measure the KUKA iiwa made from pybullet's URDF (:mod:`.iiwa`), and
+    :mod:`.report_limit` writes section 10 and the goals of issue 26.
 
 Shared: :mod:`.harness` (run modes, statistics, the C timing harness ``csrc/bench_harness.c``,
 ``clock_gettime``, many calls per sample, ``-O2``; the agreement check), :mod:`.machine`,
