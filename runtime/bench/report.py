@@ -106,8 +106,8 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
         L.append(f"| {v['what']} | {val} | {v['target']:g} | {met} |")
     missed = [v["what"].split(" (")[0] for v in g.values() if v["met"] is False]
     if missed:
-        L += ["", f"Not met: {'; '.join(missed)}. Sections 1 (planar arms) and 5 (URDF robots) give the "
-              "figures behind each goal; `docs/benchmarks.md` says how the generated forward dynamics was chosen "
+        L += ["", f"Not met: {'; '.join(missed)}. Sections 1 (planar arms), 5 and 7 (URDF robots) and 10 (issue 26: "
+              "operations, code size, the instruction-cache knee) give the figures behind each goal; `docs/benchmarks.md` says how the generated forward dynamics was chosen "
               "and what is left."]
     L.append("")
 

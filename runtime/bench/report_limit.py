@@ -63,9 +63,11 @@ def _why(res: dict, key: str, v: dict) -> str:
     val, t = v["value"], v["target"]
     if key == "limit_knee":
         _, kb, at = _knee_value(res)
-        return (f"- {KNEE_ROBOT} {KNEE_FUNCTION}: {kb:,.0f} KB of .text, {val:.1f}× the knee at {at:,.0f} KB: every "
-                "call refetches code the instruction cache cannot hold; below the knee needs "
-                f"{1 - 1 / val:.0%} less code (fewer operations or a split into parts that each fit).")
+        kn = res["knee"]["knee"]
+        return (f"- {KNEE_ROBOT} {KNEE_FUNCTION}: {kb:,.0f} KB of .text, {val:.1f}× the knee at {at:,.0f} KB, where "
+                f"the time per operation rises {kn['jump']:.2f}× ({kn['low']:.3f} -> {kn['high']:.3f} ns): the code "
+                "no longer fits the instruction cache and streams from the next level on every call; below the knee "
+                f"needs {1 - 1 / val:.0%} less code (fewer operations, or parts that each fit and run one after the other).")
     if key.startswith("limit_derive"):
         return f"- {v['what'].split(' (')[0].removeprefix('issue 26, ')}: {val:.1f} s, {val - t:.1f} s ({val / t - 1:.0%}) over the {t:g} s target."
     r = key.split("_")[2]
@@ -132,7 +134,7 @@ def section(res: dict) -> list[str]:
             L.append(f"| {r} | {kind} | {c['n_instructions']:,} | {c['arithmetic']:,} | {c['muladd']:,} | {c['div']:,} | "
                      f"{c['sqrt']:,} | {c['trig']:,} | {'not timed' if ns is None else f'{ns:,.0f}'} | {ipc} | "
                      f"{per} | {text} |")
-    L += ["", *_knee_section(res.get("knee", {}))]
+    L += ["", *_anchors(res), *_knee_section(res.get("knee", {}))]
     g = res.get("goals", {})
     keys = {s[0] for r in ROBOTS for s in _specs(r)} | {f"limit_derive_{r}_s" for r in SEVEN_DOF} | {"limit_knee"}
     missed = [_why(res, k, v) for k, v in g.items() if k in keys and v["met"] is False]
@@ -141,13 +143,38 @@ def section(res: dict) -> list[str]:
     return L
 
 
+ANCHORS = {"baked_forward": (2400, 900.0), "baked_dforward": (16500, 2500.0)}   # issue 26: operations, ns
+ANCHOR_GHZ = 3.8          # Pinocchio + CppADCodeGen on the iiwa, i7-10700K (GRiDBenchmarks)
+
+
+def _anchors(res: dict) -> list[str]:
+    """The iiwa against the published anchors the issue quotes (operations, and time per cycle)."""
+    funcs, ghz = res.get("ops", {}).get("iiwa", {}), _clock(res)
+    if not isinstance(funcs, dict) or "not_measured" in funcs:
+        return []
+    out = []
+    for kind, (ops, ns) in ANCHORS.items():
+        c = funcs.get(kind, {})
+        key, contender = TIMED[kind]
+        fig = res.get(key, {}).get("iiwa", {}).get(contender)
+        if "arithmetic" not in c:
+            continue
+        t = (f"; {fig['min']:,.0f} ns here ({fig['min'] * ghz:,.0f} cycles at {ghz:.2f} GHz) against the published "
+             f"{ns:,.0f} ns of Pinocchio with CppADCodeGen ({ns * ANCHOR_GHZ:,.0f} cycles at {ANCHOR_GHZ:g} GHz)"
+             if measured(fig) and ghz else "")
+        out.append(f"- iiwa `{kind}`: {c['arithmetic']:,} arithmetic operations against the issue's count of "
+                   f"~{ops:,} ({c['arithmetic'] / ops:.2f}×){t}.")
+    return ["Against the published anchors (issue 26):", "", *out, ""] if out else []
+
+
 def _knee_section(k: dict) -> list[str]:
     if "points" not in k:
         return [f"Instruction-cache knee: not measured: {k.get('not_measured', 'not run')}.", ""]
     L = ["### Instruction-cache knee", "",
          "Time per arithmetic operation against the size of the code (`runtime/bench/knee.py`): the baked forward "
-         "dynamics and derivatives of random chains (section 7's growth chains, timed round-robin here) and the "
-         f"robots' functions above; the sin/cos calls are taken off at {k['sincos_ns']:.1f} ns per sin/cos pair "
+         "dynamics and derivatives of random chains (section 7's growth chains and chains of 3, 5 and 6 joints, up to "
+         "30,000 instructions, timed round-robin here) and the robots' functions above (their fastest samples); "
+         f"the sin/cos calls are taken off at {k['sincos_ns']:.1f} ns per sin/cos pair "
          "(timed alone). " + (f"L1 instruction cache of this machine: {k['l1i_kb']:.0f} KB per core. " if k.get("l1i_kb") else ""),
          "", "| function | .text KB | instructions | arithmetic | ns per call | ns per operation (sin/cos off) |",
          "|---|---:|---:|---:|---:|---:|"]
