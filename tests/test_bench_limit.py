@@ -78,7 +78,7 @@ def test_iiwa_functions_equal_pinocchio(iiwa_pin):
 def test_naive_jacobian_is_the_derivative_of_the_forward_function(iiwa_pin):
     """CasADi's jacobian of the baked forward = the generated baked dforward (dense outputs)."""
     _, rb = iiwa_pin
-    f = derivatives.naive_jacobian(rb.casadi("baked_forward"), 7, "t_jac")
+    f = derivatives.naive_jacobian(rb.casadi("baked_forward"), "t_jac")
     d = rb.casadi("baked_dforward")
     rng = np.random.default_rng(3)
     for _ in range(3):

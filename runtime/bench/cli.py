@@ -9,8 +9,8 @@ from pathlib import Path
 
 from .. import files, robot as robot_mod
 from .. import scenario as scenario_mod
-from . import iiwa
 from ..build import compiler, generated_dir, manifest, verified
+from . import iiwa
 from .campaign import bench_campaign
 from .onboard import bench_onboard
 from .derive_all import bench_derive

@@ -62,7 +62,7 @@ class _Pin:
         return self.pin.sampler(self.which, list(inputs) + ([self.pf] if self.which == "dforward" else []), sample_s)
 
 
-def naive_jacobian(f: ca.Function, n: int, name: str) -> ca.Function:
+def naive_jacobian(f: ca.Function, name: str) -> ca.Function:
     """q'' and d q''/d(q, q', tau) by CasADi's ``jacobian`` of the SX forward function ``f``
     (inputs q, q', tau and any parameters; the outputs of a dforward function, cse as derive-all)."""
     ins = [ca.SX.sym(f.name_in(k), f.size1_in(k)) for k in range(f.n_in())]
@@ -102,7 +102,7 @@ def contenders(robot: str, pin_choice: str, work: Path) -> tuple[dict, dict, dic
         if entry_of(robot, suffix) is None:
             skipped["dfd"][label] = not_measured(f"no {name}_{suffix} in its manifest")
             continue
-        f = naive_jacobian(robot_of(robot).folder.casadi(f"{name}_{suffix}"), n, f"jac_{name}_{suffix}")
+        f = naive_jacobian(robot_of(robot).folder.casadi(f"{name}_{suffix}"), f"jac_{name}_{suffix}")
         timed = TimedC(codegen_c(f, work / "bench-src" / f.name()), f.name(), sizes["dfd"])
         got["dfd"][label], ops["dfd"][label] = _C(timed, extra), int(f.n_instructions())
     try:
