@@ -355,7 +355,7 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
             raise FolderError(f"tune --set takes sensing.*, actuator.* and plant.substeps (the drive the gains are "
                               f"tuned for; got {item!r}); hand-set other values with ftsmc new --set")
     owned = [f"{TUNING}/{c}.json" for c in ids] + [f"{TUNING}/heldout-{c}.toml" for c in ids] + \
-        ([f"{TUNING}/robust.toml"] if robust else [])
+        ([f"{TUNING}/robust.toml"] + [f"{TUNING}/heldout-{c}-start.toml" for c in ids] if robust else [])
     journals = {f"{TUNING}/{c}-robust{robust}.journal" if robust else f"{TUNING}/{c}.journal" for c in ids}
     with files.Lock(folder, "ftsmc new or tune"):
         marker = read_marker(folder)                     # as the holder of the lock sees it
@@ -383,9 +383,15 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
                     say(f"warning: {e}; {cid} keeps its gains")          # the others are still tuned
                     continue
                 say(f"tune {cid}: {o.comment()}; held-out check ...")
-                held = _heldout(folder, marker, scen, o, seed, ex.client, overrides, heldout_horizon)
+                held = _heldout(folder, marker, scen, cid, o.gains, seed, ex.client, overrides, heldout_horizon)
                 rec = {**tune.record(o), "heldout": held, "comment": f"{o.comment()}; {heldout.describe(held)}",
                        "seconds": round(time.perf_counter() - t0, 1), "sensing": scen.world.describe()}
+                if robust:                  # the gains it started from, on the same held-out samples
+                    hand = _hand_gains(marker, cid)
+                    rec["heldout_start"] = {**_heldout(folder, marker, scen, cid, {**tune.current_gains(scen, cid), **hand},
+                                                       seed, ex.client, overrides, heldout_horizon, "-start"),
+                                            "gains": "hand-set" if hand else "start"}
+                    rec["seconds"] = round(time.perf_counter() - t0, 1)
                 _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
                 outcomes.append(o)
                 say(f"tune {cid}: {heldout.describe(held)}" + ("" if held["passed"] else " -- FAILED: gains not adopted"))
@@ -438,14 +444,14 @@ def _check_heldout_horizon(value, scen) -> None:
                           f"horizon; got {value!r})")
 
 
-def _heldout(folder: Path, marker: dict, scen, o, seed: int, client, sets=(), horizon=None) -> dict:
-    """Write tuning/heldout-<cid>.toml (a campaign file) for the chosen gains (and tune --set's
+def _heldout(folder: Path, marker: dict, scen, cid: str, gains: dict, seed: int, client, sets=(), horizon=None,
+             suffix: str = "") -> dict:
+    """Write tuning/heldout-<cid><suffix>.toml (a campaign file) for ``gains`` (and tune --set's
     sensing) and run it."""
     from ftsmc.runtime import heldout, tune
-    rel = f"{TUNING}/heldout-{o.controller}.toml"
-    _own(folder, marker, rel, heldout.campaign_text(scen, o.controller, o.gains, seed, sets=sets,
-                                                        horizon=horizon).encode())
-    return heldout.run(folder / rel, o.controller, scen.tau_max, tune.TORQUE_MARGIN, client)
+    rel = f"{TUNING}/heldout-{cid}{suffix}.toml"
+    _own(folder, marker, rel, heldout.campaign_text(scen, cid, gains, seed, sets=sets, horizon=horizon).encode())
+    return heldout.run(folder / rel, cid, scen.tau_max, tune.TORQUE_MARGIN, client)
 
 
 class _executor:
@@ -504,10 +510,14 @@ def _report(folder: Path, marker: dict, robot, tuned: dict, outcomes: list) -> N
               "| controller | seed | samples | censored | worst settling (s) | median settling (s) | over margin | "
               "max peak / limit | chattering median / max | adopted |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
         for cid, h in held.items():
-            L.append(f"| {cid} | {h['seed']} | {h['samples']} | {h['censored']} | {fmt(h['worst_settling'])} | "
-                     f"{fmt(h['median_settling'])} | {h['over_margin']} ({h['over_margin_share']:.0%}) | "
-                     f"{fmt(h['max_peak_share'])} | {fmt(h['chattering_median'])} / {fmt(h['chattering_max'])} | "
-                     f"{'yes' if h['passed'] else 'no'} |")
+            rows = [(cid, h, "yes" if h["passed"] else "no")]
+            if "heldout_start" in tuned[cid]:           # robust tuning: the gains it started from, same samples
+                s = tuned[cid]["heldout_start"]
+                rows.append((f"{cid} ({s['gains']})", s, "-"))
+            for label, x, ok in rows:
+                L.append(f"| {label} | {x['seed']} | {x['samples']} | {x['censored']} | {fmt(x['worst_settling'])} | "
+                         f"{fmt(x['median_settling'])} | {x['over_margin']} ({x['over_margin_share']:.0%}) | "
+                         f"{fmt(x['max_peak_share'])} | {fmt(x['chattering_median'])} / {fmt(x['chattering_max'])} | {ok} |")
     drives = {cid: r["sensing"] for cid, r in tuned.items() if not r.get("sensing", {"ideal": True})["ideal"]}
     if drives:
         from ftsmc.runtime.sensing import text

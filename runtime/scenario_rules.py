@@ -233,6 +233,11 @@ def _fmt(v) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
+def as_written(v: float) -> float:
+    """``v`` as a scenario file keeps it (:func:`_fmt`): tuning checks the gains a folder will run."""
+    return float(_fmt(float(v)))
+
+
 class Exact(float):
     """A value written in full (repr): positions, where the cases' errors are differences of them."""
 

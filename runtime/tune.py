@@ -14,7 +14,11 @@ Robust tuning (``extra``: N one-case scenarios of drawn plants, runtime.heldout'
 tuning's own seed): each trial is scored over the five cases and the N plants; the objective is
 the worst case (the largest settling time over all of them), the torque margin holds on every one,
 and the chattering is a constraint too: at most :data:`CHATTER_FACTOR` times that of the start
-gains over the same set.
+gains over the same set. The margin holds with :data:`HEADROOM` on the tuning samples (peak |tau_i|
+<= 0.8 x 0.8 tau_max,i): a search that puts the worst of N samples at the margin itself leaves a
+fresh sample over it with probability about 1/(N + 1) or more after the search's selection (the
+UR5, N = 12, 96 trials without headroom: 4 of 38 fresh samples over the margin), and the held-out
+check allows 5 %.
 """
 from __future__ import annotations
 
@@ -27,6 +31,7 @@ import numpy as np
 from . import files, metrics
 from .problem import CONTROLLER_IDS, SimulationError, check_conditions, controller_gains
 from .scenario import Scenario, parse
+from .scenario_rules import as_written
 from .simulate import simulate
 
 INSTALL = "tuning needs Optuna: pip install 'ftsmc[tune]'"
@@ -35,6 +40,7 @@ TRIAL_HORIZON = 5.0          # s: trials run this long (settling ~1 s); the chos
 BATCH = 8                    # trials asked at once (fixed: the study must not depend on the workers)
 OBSERVER = ("k1", "k2", "k4", "k5")      # scaled together by "k_obs" (the FTDO's ratios are kept)
 CHATTER_FACTOR = 2.0         # robust tuning: chattering <= this x the start gains' over the same set
+HEADROOM = 0.8               # robust tuning: peak <= HEADROOM x the margin on every tuning sample (see below)
 
 # Searched parameters per controller: name -> (low, high); log-uniform. Every gain acts on the
 # commanded acceleration u (tau = N0 u + ...), so the ranges do not depend on the robot's size.
@@ -66,10 +72,10 @@ def require_optuna():
     return optuna
 
 
-def gains_of(scen: Scenario, cid: str, params: dict) -> dict[str, float]:
+def gains_of(scen: Scenario, cid: str, params: dict, base: dict | None = None) -> dict[str, float]:
     """The gains a trial's parameters set (``rho``: rho0 and rho1; ``k_obs``: k1, k2, k4, k5 times
-    the factor, from the scenario's values)."""
-    base = scen.controller_values(cid)
+    the factor, from ``base``: the observer gains its study began from; default the scenario's)."""
+    base = base or scen.controller_values(cid)
     out = {}
     for name, v in params.items():
         if name == "rho":
@@ -137,7 +143,7 @@ CONSTRAINTS = ("gain_conditions", "torque_margin", "unsettled_cases")
 def constraints(result: dict) -> list[float]:
     """Optuna constraints, in CONSTRAINTS order (feasible when every value is <= 0); robust
     tuning adds the chattering's (``chatter_limit`` in the result)."""
-    out = [result["conditions"], result["peak_ratio"] - 1.0, float(result["unsettled"])]
+    out = [result["conditions"], result["peak_ratio"] / result.get("headroom", 1.0) - 1.0, float(result["unsettled"])]
     if "chatter_limit" in result:
         out.append(result["chatter"] / result["chatter_limit"] - 1.0)
     return out
@@ -215,6 +221,27 @@ BOLD = {"proposed": {"kap1": 2.5, "rho": 10.0}, "ftdo": {"kap1": 2.5, "k3": 3.3}
         "ndo": {"kap1": 2.5, "L": 3.0}, "nftsmc": {"kw": 1.7}, "ftntsmc": {"kap1": 2.5, "kw": 1.7}, "ntsmc": {"kw": 1.7}}
 
 
+def current_gains(scen: Scenario, cid: str) -> dict[str, float]:
+    """The scenario's values of every gain the search sets for ``cid`` (what a trial replaces)."""
+    v = scen.controller_values(cid)
+    names = [n for k in SPACE[cid] for n in ({"rho": ("rho0", "rho1"), "k_obs": OBSERVER}.get(k, (k,)))]
+    return {n: v[n] for n in names}
+
+
+def _start_gains(study, path: Path, scen: Scenario, cid: str) -> dict[str, float]:
+    """The gains the study began from (the scenario's then), kept in its journal: the start it is
+    compared with, its chattering bound, and k_obs's reference. A resumed study must not take the
+    gains it already put into the scenario for its start."""
+    saved = study.user_attrs.get("start_gains")
+    if saved is None:
+        if study.trials:
+            raise TuneError(f"{path}: a journal of {cid} without its start gains (made before ftsmc kept them); "
+                            "remove it to tune this controller afresh")
+        saved = current_gains(scen, cid)
+        study.set_user_attr("start_gains", saved)
+    return dict(saved)
+
+
 def starts(scen: Scenario, cid: str, space: dict, hand: dict | None = None) -> list[dict]:
     """The first trials: the scenario's current gains, and the same with :data:`BOLD`'s factors
     (clipped into the space); with ``hand`` (gains by name), those too, third."""
@@ -245,20 +272,22 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
     folder.mkdir(parents=True, exist_ok=True)
     name = f"{cid}-robust{len(extra)}" if extra else cid
     study = _open_study(optuna, folder / f"{name}.journal", cid, seed, space)
+    begun = _start_gains(study, folder / f"{name}.journal", scen, cid)
+    base = {k: begun[k] for k in OBSERVER if k in begun} or None
     done = lambda: len(study.get_trials(deepcopy=False, states=[optuna.trial.TrialState.COMPLETE]))   # noqa: E731
     if not study.trials:
         for p in starts(scen, cid, space, hand):
             study.enqueue_trial(p)
     evaluator = evaluator or (lambda batch: [evaluate(scen, *job, extra=extra) for job in batch])
     horizon = min(scen.horizon, TRIAL_HORIZON)
-    limit = _chatter_limit(evaluate(scen, cid, {}, horizon, extra)) if extra else None
+    limit = _chatter_limit(evaluate(scen, cid, begun, horizon, extra)) if extra else None
     while done() < trials:
         asked = [study.ask() for _ in range(min(BATCH, trials - done()))]
         params = [_suggest(t, space) for t in asked]
-        results = evaluator([(cid, gains_of(scen, cid, p), horizon) for p in params])
+        results = evaluator([(cid, gains_of(scen, cid, p, base), horizon) for p in params])
         for t, r in zip(asked, results):                                  # in the order asked
             if limit is not None:
-                r["chatter_limit"] = limit
+                r.update(chatter_limit=limit, headroom=HEADROOM)
             for name, value in zip(CONSTRAINTS + ("chattering",), constraints(r)):
                 t.set_constraint(name, value)
             t.set_user_attr("result", r)
@@ -269,23 +298,36 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
     ok = sorted((t for t in complete if feasible(t.user_attrs["result"])), key=lambda t: t.values[0])
     front = [{"settling": t.values[0], "chatter": t.values[1], "feasible": feasible(t.user_attrs["result"]),
               "params": t.params} for t in complete]
-    start = evaluate(scen, cid, {}, None, extra)
+    start = evaluate(scen, cid, begun, None, extra)
     for t in ok:                                   # the fastest feasible point that holds over the horizon
-        gains = gains_of(scen, cid, t.params)
+        gains = {k: as_written(v) for k, v in gains_of(scen, cid, t.params, base).items()}   # as scenario.toml keeps them
         check = evaluate(scen, cid, gains, None, extra)
         if extra:
-            check["chatter_limit"] = _chatter_limit(start)
+            check.update(chatter_limit=_chatter_limit(start), headroom=HEADROOM)
         if feasible(check):
             robust = {"plants": len(extra), "objective": "worst case: the largest settling time over the cases and "
                       "the drawn plants", "chatter_factor": CHATTER_FACTOR, "chatter_limit": check["chatter_limit"],
+                      "headroom": HEADROOM,
                       "pruning": "none"} if extra else {}
             return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front, start, robust)
-    best = min(complete, key=lambda t: (t.user_attrs["result"]["unsettled"], t.values[0]))
-    robust = f" and {len(extra)} drawn plants, chattering <= {CHATTER_FACTOR:g} x the start gains'" if extra else ""
-    raise TuneError(f"tune {cid}: none of {len(complete)} trials settles every case{robust} within "
-                    f"{TORQUE_MARGIN:.0%} of the torque limits (best: {best.user_attrs['result']['unsettled']} "
-                    f"case(s) unsettled, peak {best.user_attrs['result']['peak_ratio'] * TORQUE_MARGIN:.0%} of a "
-                    "limit); raise --trials, or the limits (limits.tau_max)")
+    raise TuneError(_infeasible(cid, [t.user_attrs["result"] for t in complete], len(extra)))
+
+
+def _infeasible(cid: str, results: list[dict], plants: int) -> str:
+    """Why no trial is feasible, in numbers: the least peak of the trials that settle every run, and
+    how many keep the torque bound (each of those leaves a run unsettled)."""
+    where = "the scenario's cases" + (f" and {plants} drawn plants" if plants else "")
+    bound = f"peak <= {TORQUE_MARGIN:.0%} of each torque limit" + (
+        f" ({HEADROOM * TORQUE_MARGIN:.0%} on the drawn plants), chattering <= {CHATTER_FACTOR:g} x the start gains'"
+        if plants else "")
+    settled = [r for r in results if r["unsettled"] == 0]
+    within = [r for r in results if r["peak_ratio"] <= r.get("headroom", 1.0)]
+    a = (f"the {len(settled)} that settle every run peak at {min(r['peak_ratio'] for r in settled) * TORQUE_MARGIN:.0%} "
+         "of a limit or more" if settled else "none settles every run")
+    b = (f"the {len(within)} within the torque bound each leave a run unsettled" if within
+         else "none keeps the torque bound")
+    return (f"tune {cid}: none of {len(results)} trials is feasible over {where} (every run settled, {bound}): "
+            f"{a}; {b}; raise --trials, or the limits (limits.tau_max)")
 
 
 def _chatter_limit(start: dict) -> float:

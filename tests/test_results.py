@@ -340,7 +340,12 @@ def test_issue_24_sentences_recomputed(claims):
     r = mc["1e-2"]["against"]["nftsmc"]
     assert f"nftsmc {r['median_ratio']:.4g} [{r['ci'][0]:.4g}, {r['ci'][1]:.4g}]" in PROSE
     ur = _claim(claims, "fastest_settling", "montecarlo_ur5")["statistic"]["thresholds"]
-    assert all(r["outcome"] == "faster" for x in ur for r in ur[x]["against"].values())
+    for x in ur:
+        assert {c for c, r in ur[x]["against"].items() if r["outcome"] == "faster"} == {"ftdo", "sto"}, x
+        assert {c for c, r in ur[x]["against"].items() if r["outcome"] == "slower"} == {"ndo", "nftsmc", "ftntsmc", "ntsmc"}, x
+    mc = json.loads((CAMPAIGNS / "montecarlo_ur5" / "summary.json").read_text())["controllers"]
+    share = {c: mc[c]["peak_share"]["max"] for c in ("ftntsmc", "proposed")}
+    assert f"peaks at {share['ftntsmc']:.0%} of a limit on these samples, the proposed law at {share['proposed']:.0%}".replace("%", " %") in PROSE
     # peak torque of the sign laws against the proposed law's (Table II's run)
     m = json.loads((COMPARE["arm2pm"] / "metrics.json").read_text())
     peak = lambda c, cases: max(max(m[c][k]["peak_tau"]) for k in cases)      # noqa: E731
@@ -353,14 +358,15 @@ def test_issue_24_sentences_recomputed(claims):
                and c["robot"] == "arm2pm")["statistic"]["rms_after_2s"]
     ratio = [a / b for a, b in zip(rms["proposed"], rms["ftdo"])]
     assert f"RMS error after 2 s is {ratio[0]:.3g} and {ratio[1]:.3g} times the fixed-k3 FTDO's" in PROSE
-    # what tuning changed (worst case over the five cases, start to tuned)
+    # what tuning changed (worst case over the five cases, from the gains each tuning started from)
     for robot in ("ur5", "panda"):
         rep = (ROOT / "robots" / robot / "tuning" / "report.md").read_text()
         worst = {}
         for c, k, cells in re.findall(r"^\| (\w+) \| (start|tuned) \|((?: [^|]+ \|){5})", rep, re.M):
             worst.setdefault(c, {})[k] = max(float(v) for v in cells.strip(" |").split("|"))
         done = [c for c in worst if "tuned" in worst[c]]
-        words = ", ".join(f"{c} −{round(100 * (1 - worst[c]['tuned'] / worst[c]['start']))} %" for c in done)
+        change = {c: round(100 * (worst[c]["tuned"] / worst[c]["start"] - 1)) for c in done}
+        words = ", ".join(f"{c} {'+' if d > 0 else '−'}{abs(d)} %" for c, d in change.items())
         assert words in PROSE, (robot, words)
     for gone in ("as much or more", "about twice", "slightly noisier", "grows like log c", "levels off while"):
         assert gone not in PROSE, gone

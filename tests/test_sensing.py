@@ -238,6 +238,35 @@ def test_tune_set_takes_only_the_drive_and_records_it(tmp_path, monkeypatch):
     assert "Tuned for a drive's sensing" in (folder / "tuning" / "report.md").read_text()
 
 
+
+def test_robust_tune_for_a_drive_draws_its_plants_and_holds_out_with_the_drive(tmp_path, monkeypatch):
+    """``ftsmc tune --robust N --set sensing.*``: the N drawn plants and both held-out sets (the tuned
+    gains and the start's) run with the drive (the study faked as above)."""
+    import json
+    import shutil
+    from ftsmc import folder as folder_mod
+    from ftsmc.runtime import robot as robot_mod, tune
+    from ftsmc.runtime.campaign import spec
+    folder = tmp_path / "ur5"
+    shutil.copytree(robot_mod.load("ur5").root, folder, ignore=shutil.ignore_patterns("*.journal", ".ftsmc-lock*"))
+    seen = {}
+
+    def fake_run(scen, cid, out, *a, extra=(), **k):
+        seen["extra"] = extra
+        check = {"settling": 0.5, "peak_ratio": 0.5, "chatter": 0.1, "per_case": [0.5] * len(scen.cases)}
+        return tune.Outcome(cid, {"kap1": 3.0}, check, check, 1, 1, [], check)
+    monkeypatch.setattr(tune, "run", fake_run)
+    text = (folder / "scenario.toml").read_text()
+    monkeypatch.setattr(folder_mod, "scenario_text", lambda *a: text)
+    folder_mod.tune_folder(folder, "proposed", workers=0, overrides=["sensing.preset=drive"], say=lambda m: None,
+                           robust=2, heldout_horizon=0.05)
+    assert len(seen["extra"]) == 2 and all(x.drive is not None and x.drive.sensing.preset == "drive" for x in seen["extra"])
+    for name in ("robust.toml", "heldout-proposed.toml", "heldout-proposed-start.toml"):
+        camp = spec.load(folder / "tuning" / name)
+        assert camp.scenario.drive is not None and camp.scenario.drive.sensing.preset == "drive", name
+    rec = json.loads((folder / "tuning" / "proposed.json").read_text())
+    assert rec["heldout_start"]["gains"] == "hand-set" and rec["heldout_start"]["seed"] == rec["heldout"]["seed"]
+
 # --- campaigns -----------------------------------------------------------------------------------
 def test_campaign_dimension_sets_sensing_without_a_table():
     from ftsmc.runtime import robot as robot_mod

@@ -117,7 +117,7 @@ def test_robust_tuning_scores_the_worst_case_over_the_cases_and_the_drawn_plants
     rec = json.loads((folder / "tuning" / "proposed.json").read_text())
     chk, rob = rec["check"], rec["robust"]
     assert rob["plants"] == 3 and rob["objective"].startswith("worst case") and chk["cases"] == 5 + 3
-    assert chk["chatter"] <= tune.CHATTER_FACTOR * rec["start"]["chatter"] and chk["peak_ratio"] <= 1.0
+    assert chk["chatter"] <= tune.CHATTER_FACTOR * rec["start"]["chatter"] and chk["peak_ratio"] <= tune.HEADROOM
     sets = [f"gains.{k}={v!r}" for k, v in rec["gains"].items()]
     scen = scenario.load(robot=folder).replace(log_every=1)
     lim = np.asarray(scen.tau_max)
@@ -139,3 +139,40 @@ def test_robust_tuning_scores_the_worst_case_over_the_cases_and_the_drawn_plants
     assert chk["settling"] == pytest.approx(max(settle), rel=1e-12)
     assert chk["peak_ratio"] == pytest.approx(max(peak), rel=1e-12)
     assert max(settle[5:]) > 0                                             # the plants were run, not skipped
+    # the gains it started from ran on the same held-out samples: the file pins them (not the adopted ones)
+    from ftsmc.runtime.campaign import spec
+    hs, h = rec["heldout_start"], rec["heldout"]
+    assert hs["gains"] == "start" and (hs["seed"], hs["samples"], hs["horizon"]) == (h["seed"], h["samples"], h["horizon"])
+    before = scenario.load(robot=own_arm[0])
+    pinned = spec.load(folder / "tuning" / "heldout-proposed-start.toml").scenario
+    assert {k: pinned.gains[k] for k in tune.current_gains(before, "proposed")} == tune.current_gains(before, "proposed")
+    assert any(pinned.gains[k] != v for k, v in rec["gains"].items())
+    report = (folder / "tuning" / "report.md").read_text()
+    assert f"| proposed (start) | {hs['seed']} | {hs['samples']} |" in report
+
+
+def test_a_resumed_study_scales_the_observer_from_the_gains_it_began_with(own_arm, tmp_path):
+    """k_obs multiplies the observer gains the study began from (kept in its journal), not the
+    scenario's, which the study's first run may already have changed: resumed after the scenario's
+    k1 became 99, a trial with factor x still runs k1 = x times the first k1."""
+    from ftsmc.runtime import tune
+    scen = scenario.load(robot=own_arm[0])
+    k1 = scen.gains["k1"]
+    seen = []
+
+    def fake(batch):                       # every trial infeasible: no closed loop is run
+        seen.extend(g for _, g, _ in batch)
+        return [{"settling": 1.0, "chatter": 0.0, "peak_ratio": 2.0, "unsettled": 1, "conditions": 0.0,
+                 "cases": 0, "per_case": []} for _ in batch]
+    with pytest.raises(tune.TuneError):
+        tune.run(scen, "proposed", tmp_path, trials=tune.BATCH, evaluator=fake)
+    moved = tune.with_gains(scen, "proposed", {"k1": 99.0, "k2": 99.0, "k4": 99.0, "k5": 99.0})
+    seen.clear()
+    with pytest.raises(tune.TuneError):
+        tune.run(moved, "proposed", tmp_path, trials=2 * tune.BATCH, evaluator=fake)
+    import optuna
+    study = optuna.load_study(study_name="proposed", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "proposed.journal"))))
+    factors = [t.params["k_obs"] for t in study.trials[tune.BATCH:]]
+    assert len(seen) == tune.BATCH and any(abs(f - 1) > 1e-3 for f in factors)
+    assert [g["k1"] for g in seen] == pytest.approx([k1 * f for f in factors], rel=1e-12)
