@@ -164,8 +164,9 @@ class Outcome:
     trials: int
     feasible_trials: int
     front: list
-    start: dict          # the scenario's own gains (the first trial) checked over the full horizon
+    start: dict          # the gains the study began from (the scenario's then) checked over the full horizon
     robust: dict = field(default_factory=dict)     # robust tuning: what each trial was scored over
+    start_gains: dict = field(default_factory=dict)   # those gains (each searched one), from the journal
 
     def comment(self) -> str:
         r = self.check
@@ -309,7 +310,7 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
                       "the drawn plants", "chatter_factor": CHATTER_FACTOR, "chatter_limit": check["chatter_limit"],
                       "headroom": HEADROOM,
                       "pruning": "none"} if extra else {}
-            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front, start, robust)
+            return Outcome(cid, gains, t.user_attrs["result"], check, len(complete), len(ok), front, start, robust, begun)
     raise TuneError(_infeasible(cid, [t.user_attrs["result"] for t in complete], len(extra)))
 
 

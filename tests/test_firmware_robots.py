@@ -12,9 +12,9 @@ from ftsmc.runtime.bench import firmware as fb
 
 N_SAMPLES = 300           # 0.06 s of case 5 (the largest initial error): the transient
 ROBOTS = ("ur5", "panda", "own")       # own: a folder made by ftsmc new (tests/conftest.py's arm)
-# limits low enough to bind on every joint during the transient (SPEC §9), exported into the bundle;
-# the own arm's: half the peak torque of that transient without limits
-LIMITS = {"ur5": [30.0, 50.0, 12.0, 2.0, 1.2, 0.3], "panda": [20.0, 25.0, 20.0, 20.0, 1.0, 1.8, 0.2]}
+# limits low enough to bind on every joint during the transient (SPEC §9), exported into the bundle:
+# half the peak torque of that transient without limits (with whatever gains the robot has now)
+LIMITS = {}
 
 
 def _need(arm: bool):
@@ -32,13 +32,12 @@ def _overrides(robot):
 
 @pytest.fixture(scope="module", params=ROBOTS)
 def robot(request):
-    """A shipped robot's name, or the own arm's folder (its limits from an unlimited transient)."""
-    if request.param != "own":
-        return request.param
-    folder = request.getfixturevalue("own_arm")[0]
-    free = fb.record_trajectory(N_SAMPLES, case=5, robot=folder, overrides=["limits.tau_max=[inf, inf, inf]"])
-    LIMITS[str(folder)] = [round(0.5 * float(v), 3) for v in np.abs(np.array(free["tau"])).max(0)]
-    return folder
+    """A shipped robot's name, or the own arm's folder; its limits from an unlimited transient."""
+    robot = request.param if request.param != "own" else request.getfixturevalue("own_arm")[0]
+    n = robot_mod.load(robot).n
+    free = fb.record_trajectory(N_SAMPLES, case=5, robot=robot, overrides=[f"limits.tau_max=[{', '.join(['inf'] * n)}]"])
+    LIMITS[str(robot)] = [round(0.5 * float(v), 3) for v in np.abs(np.array(free["tau"])).max(0)]
+    return robot
 
 
 @pytest.fixture(scope="module")
