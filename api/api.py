@@ -86,8 +86,9 @@ class Arm:
         _type("say", say, callable(say), "a function of one message")
         _int("robust", robust)
         folder.check_not_shipped(self.robot)
-        return folder.tune_folder(self.robot.root, controller, folder.DEFAULT_TRIALS if trials is None else trials,
-                                  workers, say=say, robust=robust, heldout_horizon=heldout_horizon)
+        from .tuning import tune_folder
+        return tune_folder(self.robot.root, controller, folder.DEFAULT_TRIALS if trials is None else trials,
+                           workers, say=say, robust=robust, heldout_horizon=heldout_horizon)
 
     def export(self, out, controller: str = "proposed", precision: str = "float", bake: bool = False,
                overrides=(), force: bool = False) -> Path:

@@ -12,6 +12,7 @@ import pytest
 
 import ftsmc
 from ftsmc import folder as folder_mod
+from ftsmc.tuning import tune_folder
 from ftsmc.runtime import files, scenario, scenario_rules
 from ftsmc.derive.cli import main as derive_main
 from ftsmc.runtime.cli import main as ftsmc_main
@@ -70,7 +71,7 @@ def quiet(*_):
 # --- row 1: a remake with another model or scenario drops the old tuning ----------------------------
 def test_remake_with_another_model_drops_the_stale_tuning(arm, tmp_path, capsys):
     pytest.importorskip("optuna")
-    folder_mod.tune_folder(arm, "proposed", trials=1, workers=0, say=quiet)
+    tune_folder(arm, "proposed", trials=1, workers=0, say=quiet)
     tuned = (arm / "scenario.toml").read_text()
     assert "proposed: tuned over 1 trials" in tuned and (arm / "tuning" / "proposed.journal").is_file()
     ok(capsys, ["new", arm, "--urdf", tmp_path / "own.urdf", "--no-tune"])       # the same model: kept
@@ -360,7 +361,7 @@ def test_a_killed_tune_keeps_its_finished_records(arm, capsys):
             return real(*a, **kw)
         tune.run = run
         try:
-            folder_mod.tune_folder(arm, "all", trials=1, workers=0, say=quiet)
+            tune_folder(arm, "all", trials=1, workers=0, say=quiet)
         finally:
             os._exit(0)
     _, status = os.waitpid(pid, 0)
@@ -368,7 +369,7 @@ def test_a_killed_tune_keeps_its_finished_records(arm, capsys):
     marker = json.loads((arm / ".ftsmc-robot").read_text())
     rec = arm / "tuning" / "proposed.json"
     assert folder_mod._sha(rec.read_bytes()) == marker["files"]["tuning/proposed.json"]
-    folder_mod.tune_folder(arm, "proposed", trials=1, workers=0, say=quiet)          # not refused
+    tune_folder(arm, "proposed", trials=1, workers=0, say=quiet)          # not refused
     assert "proposed: tuned over 1 trials" in (arm / "scenario.toml").read_text()
 
 

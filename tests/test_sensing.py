@@ -215,12 +215,12 @@ def test_tune_set_takes_only_the_drive_and_records_it(tmp_path, monkeypatch):
     the record says so (the study and the scenario's rendering faked: they are test_new_robot's)."""
     import json
     import shutil
-    from ftsmc import folder as folder_mod
+    from ftsmc import folder as folder_mod, tuning as tuning_mod
     from ftsmc.runtime import robot as robot_mod, tune
     folder = tmp_path / "ur5"
     shutil.copytree(robot_mod.load("ur5").root, folder)
     with pytest.raises(folder_mod.FolderError, match=r"tune --set takes sensing\.\*"):
-        folder_mod.tune_folder(folder, "proposed", overrides=["gains.kap1=3"])
+        tuning_mod.tune_folder(folder, "proposed", overrides=["gains.kap1=3"])
     seen = []
 
     def fake_run(scen, cid, out, *a, **k):
@@ -230,7 +230,7 @@ def test_tune_set_takes_only_the_drive_and_records_it(tmp_path, monkeypatch):
     monkeypatch.setattr(tune, "run", fake_run)
     text = (folder / "scenario.toml").read_text()                   # the rules' centre search: slow, not ours
     monkeypatch.setattr(folder_mod, "scenario_text", lambda *a: text)
-    folder_mod.tune_folder(folder, "proposed", workers=0, overrides=["sensing.preset=drive"], say=lambda m: None)
+    tuning_mod.tune_folder(folder, "proposed", workers=0, overrides=["sensing.preset=drive"], say=lambda m: None)
     assert seen[0].drive is not None and seen[0].drive.sensing.preset == "drive"
     rec = json.loads((folder / "tuning" / "proposed.json").read_text())
     assert rec["sensing"]["preset"] == "drive" and rec["sensing"]["counts"] == [2**17] * 6
@@ -244,7 +244,7 @@ def test_robust_tune_for_a_drive_draws_its_plants_and_holds_out_with_the_drive(t
     gains and the start's) run with the drive (the study faked as above)."""
     import json
     import shutil
-    from ftsmc import folder as folder_mod
+    from ftsmc import folder as folder_mod, tuning as tuning_mod
     from ftsmc.runtime import robot as robot_mod, tune
     from ftsmc.runtime.campaign import spec
     folder = tmp_path / "ur5"
@@ -258,7 +258,7 @@ def test_robust_tune_for_a_drive_draws_its_plants_and_holds_out_with_the_drive(t
     monkeypatch.setattr(tune, "run", fake_run)
     text = (folder / "scenario.toml").read_text()
     monkeypatch.setattr(folder_mod, "scenario_text", lambda *a: text)
-    folder_mod.tune_folder(folder, "proposed", workers=0, overrides=["sensing.preset=drive"], say=lambda m: None,
+    tuning_mod.tune_folder(folder, "proposed", workers=0, overrides=["sensing.preset=drive"], say=lambda m: None,
                            robust=2, heldout_horizon=0.05)
     assert len(seen["extra"]) == 2 and all(x.drive is not None and x.drive.sensing.preset == "drive" for x in seen["extra"])
     for name in ("robust.toml", "heldout-proposed.toml", "heldout-proposed-start.toml"):
