@@ -316,7 +316,7 @@ def run(scen: Scenario, cid: str, folder: Path, trials: int = 40, seed: int = 0,
 
 def _infeasible(cid: str, results: list[dict], plants: int) -> str:
     """Why no trial is feasible, in numbers: the least peak of the trials that settle every run, and
-    how many keep the torque bound (each of those leaves a run unsettled)."""
+    how many of those that keep the torque bound leave a run unsettled."""
     where = "the scenario's cases" + (f" and {plants} drawn plants" if plants else "")
     bound = f"peak <= {TORQUE_MARGIN:.0%} of each torque limit" + (
         f" ({HEADROOM * TORQUE_MARGIN:.0%} on the drawn plants), chattering <= {CHATTER_FACTOR:g} x the start gains'"
@@ -325,7 +325,8 @@ def _infeasible(cid: str, results: list[dict], plants: int) -> str:
     within = [r for r in results if r["peak_ratio"] <= r.get("headroom", 1.0)]
     a = (f"the {len(settled)} that settle every run peak at {min(r['peak_ratio'] for r in settled) * TORQUE_MARGIN:.0%} "
          "of a limit or more" if settled else "none settles every run")
-    b = (f"the {len(within)} within the torque bound each leave a run unsettled" if within
+    stuck = sum(1 for r in within if r["unsettled"] > 0)
+    b = (f"{stuck} of the {len(within)} within the torque bound leave a run unsettled" if within
          else "none keeps the torque bound")
     return (f"tune {cid}: none of {len(results)} trials is feasible over {where} (every run settled, {bound}): "
             f"{a}; {b}; raise --trials, or the limits (limits.tau_max)")
