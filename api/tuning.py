@@ -76,13 +76,13 @@ def tune_folder(folder, controller: str = "all", trials: int = DEFAULT_TRIALS, w
                 say(f"tune {cid}: {o.comment()}; held-out check ...")
                 held = _heldout(folder, marker, scen, cid, o.gains, seed, ex.client, overrides, heldout_horizon)
                 rec = {**tune.record(o), "heldout": held, "comment": f"{o.comment()}; {heldout.describe(held)}",
-                       "seconds": round(time.perf_counter() - t0, 1), "sensing": scen.world.describe()}
+                       "sensing": scen.world.describe()}
                 if robust:                  # the gains it started from, on the same held-out samples
                     hand = _hand_gains(marker, cid)
-                    begun = {**(o.start_gains or tune.current_gains(scen, cid)), **hand}
-                    rec["heldout_start"] = {**_heldout(folder, marker, scen, cid, begun, seed, ex.client, overrides,
-                                                       heldout_horizon, "-start"), "gains": "hand-set" if hand else "start"}
-                    rec["seconds"] = round(time.perf_counter() - t0, 1)
+                    rec["heldout_start"] = {**_heldout(folder, marker, scen, cid, {**o.start_gains, **hand}, seed,
+                                                       ex.client, overrides, heldout_horizon, "-start"),
+                                            "gains": "hand-set" if hand else "start"}
+                rec["seconds"] = round(time.perf_counter() - t0, 1)
                 _own(folder, marker, f"{TUNING}/{cid}.json", (json.dumps(rec, indent=1, sort_keys=True) + "\n").encode())
                 outcomes.append(o)
                 say(f"tune {cid}: {heldout.describe(held)}" + ("" if held["passed"] else " -- FAILED: gains not adopted"))

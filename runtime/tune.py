@@ -222,11 +222,15 @@ BOLD = {"proposed": {"kap1": 2.5, "rho": 10.0}, "ftdo": {"kap1": 2.5, "k3": 3.3}
         "ndo": {"kap1": 2.5, "L": 3.0}, "nftsmc": {"kw": 1.7}, "ftntsmc": {"kap1": 2.5, "kw": 1.7}, "ntsmc": {"kw": 1.7}}
 
 
+def _params_now(scen: Scenario, cid: str) -> dict[str, float]:
+    """The search's parameters that give the scenario's own gains (k_obs = 1: the scenario's observer)."""
+    v = scen.controller_values(cid)
+    return {k: v["rho0"] if k == "rho" else (1.0 if k == "k_obs" else v[k]) for k in SPACE[cid]}
+
+
 def current_gains(scen: Scenario, cid: str) -> dict[str, float]:
     """The scenario's values of every gain the search sets for ``cid`` (what a trial replaces)."""
-    v = scen.controller_values(cid)
-    names = [n for k in SPACE[cid] for n in ({"rho": ("rho0", "rho1"), "k_obs": OBSERVER}.get(k, (k,)))]
-    return {n: v[n] for n in names}
+    return gains_of(scen, cid, _params_now(scen, cid))
 
 
 def _start_gains(study, path: Path, scen: Scenario, cid: str) -> dict[str, float]:
@@ -247,7 +251,7 @@ def starts(scen: Scenario, cid: str, space: dict, hand: dict | None = None) -> l
     """The first trials: the scenario's current gains, and the same with :data:`BOLD`'s factors
     (clipped into the space); with ``hand`` (gains by name), those too, third."""
     v = scen.controller_values(cid)
-    now = {k: v["rho0"] if k == "rho" else (1.0 if k == "k_obs" else v[k]) for k in space}
+    now = _params_now(scen, cid)
     bold = {k: x * BOLD[cid].get(k, 1.0) for k, x in now.items()}
     points = [now, bold]
     if hand:
