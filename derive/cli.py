@@ -2,9 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from pathlib import Path
+from typing import Callable
 
 from . import codegen
 from .baked import baked_specs, parameter_values
@@ -36,15 +41,52 @@ def shipped_folder(name: str) -> Path:
     return Path(str(resources.files("ftsmc.robots"))) / name
 
 
-def default_targets(out: Path | None = None) -> list[tuple[Path, list[tuple[RobotModel, bool]], set]]:
+def _planar_default() -> list[tuple[RobotModel, bool]]:
+    return [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
+
+
+def _shipped_default(name: str) -> list[tuple[RobotModel, bool]]:
+    return [(shipped(name), True)]
+
+
+def default_targets(out: Path | None = None) -> list[tuple[Path, Callable[[], list[tuple[RobotModel, bool]]], set]]:
     """(folder, models, baked) of the default set: the planar arms into generated/ (or ``out``),
-    each shipped robot, baked too, into its folder (robots/<name>, or ``out``/robots/<name>)."""
-    arms = [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
-    targets = [(out or _generated_dir(), arms, set())]
+    each shipped robot, baked too, into its folder (robots/<name>, or ``out``/robots/<name>).
+    ``models`` builds the target's models: each is built where it is rendered (:func:`render_targets`)."""
+    targets = [(out or _generated_dir(), _planar_default, set())]
     for name in DEFAULT_ROBOTS:
-        targets.append((out / "robots" / name if out else shipped_folder(name), [(shipped(name), True)],
+        targets.append((out / "robots" / name if out else shipped_folder(name), partial(_shipped_default, name),
                         {name} if name in DEFAULT_BAKED else set()))
     return targets
+
+
+_TARGETS: list = []         # what render_targets' worker processes render (inherited by fork)
+
+
+def _render_target(i: int, progress: bool) -> tuple[list[str], dict[str, bytes]]:
+    _, models, baked = _TARGETS[i]
+    built = models()
+    return [a.name for a, _ in built], render_all(built, progress=progress, baked=baked)
+
+
+def render_targets(targets, progress=True) -> list[tuple[Path, list[str], dict[str, bytes]]]:
+    """(folder, model names, files) of each target: in parallel processes, one per target up to
+    the CPUs this process may use, where fork is available (the default set: about half the time
+    on two cores); the files do not depend on where they were rendered."""
+    global _TARGETS
+    workers = min(len(targets), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+    _TARGETS = targets
+    try:
+        if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+            out = [_render_target(i, progress) for i in range(len(targets))]
+        else:
+            order = sorted(range(len(targets)), key=lambda i: -len(targets[i][2]))   # baked (the largest) first
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                done = dict(zip(order, pool.map(_render_target, order, [progress] * len(order))))
+            out = [done[i] for i in range(len(targets))]
+    finally:
+        _TARGETS = []
+    return [(folder, names, files) for (folder, _, _), (names, files) in zip(targets, out)]
 
 
 def _generated_dir() -> Path:
@@ -288,8 +330,10 @@ def _main(ap, argv) -> int:
         for r in args.urdf or ():
             arms.append((from_urdf(r["path"], r["name"], r["tip"], r["lock"]), r["ctrl"]))
             baked |= {arms[-1][0].name} if r["bake"] else set()
-        targets = default_targets(out) if not arms else [(out or _generated_dir(), arms, baked)]
-        every = [m for _, ms, _ in targets for m in ms]
+        if arms:
+            targets, every = [(out or _generated_dir(), lambda: arms, baked)], arms
+        else:                                           # validate_scenario reads the planar arms only
+            targets, every = default_targets(out), _planar_default()
         names = [a.name for a, _ in every]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -309,7 +353,7 @@ def _main(ap, argv) -> int:
                 raise UsageError(f"--out {folder} is not empty and holds no derive-all manifest.json (not written by "
                                  "derive-all); choose an empty or new folder")
             check_writable(folder)
-    rendered = [(folder, models, render_all(models, progress=not args.quiet, baked=bk)) for folder, models, bk in targets]
+    rendered = render_targets(targets, progress=not args.quiet)
     if args.check:
         bad = [folder / rel for folder, _, files in rendered for rel in stale(files, folder)]
         for path in bad:
@@ -324,7 +368,7 @@ def _main(ap, argv) -> int:
         changed = write(files, folder)
         n_fun = sum(1 for p in files if p.endswith(".casadi"))
         n_lines = sum(d.count(b"\n") for p, d in files.items() if p.endswith(".c"))
-        print(f"derive-all: {n_fun} functions for {', '.join(a.name for a, _ in models)} "
+        print(f"derive-all: {n_fun} functions for {', '.join(models)} "
               f"(double and float C, .casadi, manifest) in {folder}: {len(files)} files, {n_lines} lines of C, "
               f"{len(changed)} changed")
     print(f"derive-all: done in {time.perf_counter() - t0:.1f} s")

@@ -13,6 +13,8 @@ line takes one.
 """
 from __future__ import annotations
 
+import json
+
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -76,6 +78,17 @@ class Robot:
         return list(dict.fromkeys(n.rsplit(".", 1)[0] for n in self.entry["arm_params"] if "." in n))
 
     # -- its functions
+    @property
+    def code_sha256(self) -> str:
+        """One hash of the model's generated code (the manifest's sha256 of each function's C):
+        what a run's result depends on beside its scenario; changed by a derive-all that changed
+        any of the model's functions."""
+        import hashlib
+        fns = self.folder.manifest["functions"]
+        mine = sorted((k, json.dumps(v.get("files", {}), sort_keys=True)) for k, v in fns.items()
+                      if v.get("model") == self.name)
+        return hashlib.sha256(json.dumps(mine).encode()).hexdigest()
+
     def function(self, kind: str) -> dict:
         """The manifest entry of ``<name>_<kind>`` (e.g. ``dynamics_forward``, ``proposed_step``)."""
         return self.folder.entry(f"{self.name}_{kind}")

@@ -1,6 +1,10 @@
 """Shared helpers: random valid inputs for generated functions, and a lambdify reference."""
 from __future__ import annotations
 
+import math
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -9,6 +13,28 @@ from ftsmc.derive.spec import FunctionSpec, Solve
 from ftsmc.runtime import scenario
 
 _SIG = {"sig": lambda x, r: np.sign(x) * np.abs(x) ** r}
+
+
+def urdf_as_meant(urdf: Path, out_dir: Path) -> Path:
+    """A copy of ``urdf`` for Pinocchio to parse, every ``rpy`` angle that ROS rounds from a multiple
+    of pi/2 (1.57079632679, 3.14159265359: 10 decimals or more, within 1e-11) written as the nearest
+    double of that multiple: the file as ftsmc reads it (``exact.right_angles``)."""
+    def angle(word: str) -> str:
+        x, decimals = float(word), len(word.split(".")[1]) if "." in word else 0
+        k = round(x / (math.pi / 2))
+        return repr(k * math.pi / 2) if decimals >= 10 and abs(x - k * math.pi / 2) < 1e-11 else word
+    text = re.sub(r'rpy="([^"]*)"', lambda m: 'rpy="' + " ".join(angle(w) for w in m.group(1).split()) + '"',
+                  Path(urdf).read_text())
+    out = Path(out_dir) / Path(urdf).name
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    return out
+
+
+@pytest.fixture(scope="session")
+def as_meant():
+    """:func:`urdf_as_meant`, for tests that give Pinocchio a URDF ftsmc reads."""
+    return urdf_as_meant
 
 
 def lambdify_spec(spec: FunctionSpec):

@@ -7,6 +7,8 @@ import importlib.util
 import json
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -180,7 +182,7 @@ def _erd_urdf(robot):
     return hits[0] if hits else None
 
 
-def _robot(robot):
+def _robot(robot, as_meant):
     """(chain, gravity, p_arm, Pinocchio model built from the URDF, manifest model entry or None).
 
     With the robot in generated/manifest.json: its chain and URDF (Pinocchio parses the URDF on its
@@ -190,7 +192,8 @@ def _robot(robot):
     from ftsmc.runtime.build import manifest
     entry = manifest()["models"].get(robot)
     if entry and "chain" in entry:
-        full = pin.buildModelFromUrdf(str(bench.robots.urdf_path(robot)))
+        with tempfile.TemporaryDirectory() as tmp:          # the file as ftsmc reads it (conftest)
+            full = pin.buildModelFromUrdf(str(as_meant(bench.robots.urdf_path(robot), Path(tmp))))
         keep, q_lock = {j["joint"] for j in entry["chain"]}, pin.neutral(full)
         for joint, value in entry.get("locked", {}).items():
             q_lock[full.idx_qs[full.getJointId(joint)]] = value
@@ -256,8 +259,8 @@ def _worst(pairs):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_recursive_aba_and_rnea_match_pinocchio(robot):
-    chain, gravity, p_arm, model, _ = _robot(robot)
+def test_recursive_aba_and_rnea_match_pinocchio(robot, as_meant):
+    chain, gravity, p_arm, model, _ = _robot(robot, as_meant)
     aba, rnea = bench.spatial.aba(chain, gravity), bench.spatial.rnea(chain, gravity)
     fd, inv = [], []
     for m, q, dq, x, p, pf in _pin_cases(model, p_arm):
@@ -267,9 +270,9 @@ def test_recursive_aba_and_rnea_match_pinocchio(robot):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_generated_robot_dynamics_match_pinocchio(robot):
+def test_generated_robot_dynamics_match_pinocchio(robot, as_meant):
     """ftsmc's generated forward and inverse C against Pinocchio's aba/rnea on the shipped URDF."""
-    chain, gravity, p_arm, model, entry = _robot(robot)
+    chain, gravity, p_arm, model, entry = _robot(robot, as_meant)
     if entry is None:
         pytest.skip(f"{robot} is not in generated/manifest.json yet")
     fe, ie = bench.robots.dynamics_entry(robot, "forward"), bench.robots.dynamics_entry(robot, "inverse")
@@ -287,9 +290,9 @@ def test_generated_robot_dynamics_match_pinocchio(robot):
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_pinocchio_chain_harness_matches_python(robot):
+def test_pinocchio_chain_harness_matches_python(robot, as_meant):
     """The bench's C++ harness builds the chain as Pinocchio's own URDF parser does."""
-    chain, gravity, p_arm, model, _ = _robot(robot)
+    chain, gravity, p_arm, model, _ = _robot(robot, as_meant)
     try:
         harness = bench.pinocchio_chain.PinocchioChain(chain, gravity, p_arm)
     except bench.robots.BuildError as e:

@@ -29,9 +29,9 @@ def iiwa_folder(tmp_path_factory):
 @pytest.fixture(scope="module")
 def iiwa_pin(iiwa_folder):
     """Pinocchio's model of the same URDF (gravity 9.81 along -z) and the robot folder. The joint
-    rotations are those of the manifest's chain: SPEC §8 snaps the URDF's rpy 1.57079632679 and
-    3.14159265359 (5e-12 rad off pi/2 and pi) to the exact values, which moves tau by ~1e-12;
-    everything else is Pinocchio's own reading of the file."""
+    rotations are those of the manifest's chain: ftsmc reads the URDF's rpy 1.57079632679 and
+    3.14159265359 (5e-12 rad off pi/2 and pi) as the exact values (``exact.right_angles``), so every
+    entry is 0 or ±1 (asserted); everything else is Pinocchio's own reading of the file."""
     model = pin.buildModelFromUrdf(str(iiwa.urdf()))
     model.gravity.linear[:] = [0, 0, -9.81]
     rb = robot_mod.load(str(iiwa_folder))
@@ -39,6 +39,7 @@ def iiwa_pin(iiwa_folder):
         assert model.names[i] == j["joint"]
         M = model.jointPlacements[i]
         assert np.allclose(M.rotation, j["R"], atol=1e-10) and np.allclose(M.translation, j["p"], atol=1e-15)
+        assert set(np.ravel(j["R"])) <= {0.0, 1.0, -1.0}, j["R"]
         model.jointPlacements[i] = pin.SE3(np.array(j["R"]), M.translation)
     return model, rb
 

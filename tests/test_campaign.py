@@ -1,5 +1,6 @@
 """Campaigns (SPEC §10): seeds, rows against an independent NumPy loop, identical rows for serial /
 1 / 2 Dask workers, resume after an interruption, CLI errors. Short horizons, few samples."""
+import json
 import math
 import subprocess
 import sys
@@ -436,3 +437,20 @@ def test_set_order_does_not_change_the_campaign(tmp_path):
     assert ca.scenario.drive.describe() == cc.scenario.drive.describe()
     with pytest.raises(spec.CampaignError, match="set.sensing.preset: sensing.preset = drive sets the torque"):
         spec.load(c)                                         # no resolution anywhere: still refused, naming the key
+
+
+def test_chunks_of_other_generated_code_are_not_resumed(tmp_path, small):
+    """A folder whose chunks ran other generated code for the robot (its marker's "code" is not the
+    model's code_sha256) is refused in one line, exit 2; without its chunks (as committed) it reruns."""
+    out = tmp_path / "o"
+    assert _cli(str(small), "--out", str(out), "--workers", "0", "--quiet").returncode == 0
+    marker = json.loads((out / ".ftsmc-campaign").read_text())
+    assert marker["code"] == spec.load(small).robot.code_sha256
+    marker["code"] = "0" * 64                                      # as if derive-all changed the model since
+    (out / ".ftsmc-campaign").write_text(json.dumps(marker))
+    r = _cli(str(small), "--out", str(out), "--workers", "0", "--quiet")
+    assert r.returncode == 2 and "made with other generated code" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    for chunk in (out / "chunks").glob("*.parquet"):
+        chunk.unlink()
+    assert _cli(str(small), "--out", str(out), "--workers", "0", "--quiet").returncode == 0
+    assert json.loads((out / ".ftsmc-campaign").read_text())["code"] == spec.load(small).robot.code_sha256

@@ -13,9 +13,11 @@ from ftsmc.runtime.build import generated_dir, shipped_folders
 CMD = [sys.executable, "-m", "ftsmc.derive.cli"]
 
 
-def run(*args, env=None):
+def run(*args, env=None, one_cpu=False):
+    """derive-all in a subprocess; ``one_cpu``: allowed a single CPU (it renders one folder after another)."""
+    pin = (lambda: os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})) if one_cpu else None
     return subprocess.run([*CMD, *args], capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}, timeout=600)
+                          env={**os.environ, **(env or {})}, timeout=600, preexec_fn=pin)
 
 
 def _tree(root: Path) -> dict:
@@ -25,10 +27,11 @@ def _tree(root: Path) -> dict:
 
 def test_committed_generated_is_up_to_date_and_regeneration_is_byte_identical(tmp_path):
     """derive-all renders the committed bytes twice, under different hash seeds: once into a new
-    folder (compared file by file), once as ``--check`` of the package's own files."""
+    folder (compared file by file; its folders in parallel processes where there are two CPUs),
+    once as ``--check`` of the package's own files on one CPU (one folder after another)."""
     a = tmp_path / "a"
     assert run("--out", str(a), "--quiet", env={"PYTHONHASHSEED": "1"}).returncode == 0
-    r = run("--check", "--quiet", env={"PYTHONHASHSEED": "2"})
+    r = run("--check", "--quiet", env={"PYTHONHASHSEED": "2"}, one_cpu=True)
     assert r.returncode == 0, r.stderr
     committed = _tree(generated_dir())                 # the planar arms, and each shipped robot's model
     for name, folder in shipped_folders().items():

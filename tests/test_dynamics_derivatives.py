@@ -84,9 +84,9 @@ def compare_derivatives(fns: Functions, model, p_arm, rng, baked=False, trials=4
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_shipped_derivatives_match_pinocchio(name):
+def test_shipped_derivatives_match_pinocchio(name, as_meant):
     fns = Functions(shipped_folders()[name], name)
-    model = U.pin_model(shipped_folders()[name] / fns.info["urdf"], SHIPPED[name])
+    model = U.pin_model(shipped_folders()[name] / fns.info["urdf"], SHIPPED[name], as_meant)
     rng = np.random.default_rng(19)
     compare_derivatives(fns, model, fns.defaults("p_arm"), rng)
     compare_derivatives(fns, model, None, rng, baked=True)              # baked at the URDF's values

@@ -65,7 +65,7 @@ def test_folder_layout_and_robot_value(own):
     assert marker["generator"] == "ftsmc new" and "scenario.toml" in marker["files"]
 
 
-def test_jacobian_equals_pinocchios(own):
+def test_jacobian_equals_pinocchios(own, as_meant, tmp_path):
     """runtime.kinematics (from the manifest's chain) against Pinocchio's frame Jacobian of the tool."""
     folder, model = own
     rb = robot_mod.load(folder)
@@ -79,7 +79,7 @@ def test_jacobian_equals_pinocchios(own):
         np.testing.assert_allclose(kinematics.jacobian(rb, q), J, atol=1e-12)
     for name in ("ur5", "panda"):
         rb = robot_mod.load(name)
-        urdf = pin.buildModelFromUrdf(str(rb.urdf()))
+        urdf = pin.buildModelFromUrdf(str(as_meant(rb.urdf(), tmp_path / name)))
         keep = [urdf.getJointId(j) for j in rb.joints]
         lock = [i for i in range(1, urdf.njoints) if i not in keep]
         red = pin.buildReducedModel(urdf, lock, pin.neutral(urdf))

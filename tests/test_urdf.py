@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import casadi as ca
@@ -45,8 +46,11 @@ class Generated:
         return [np.array(o.full()) for o in out] if isinstance(out, tuple) else np.array(out.full())
 
 
-def pin_model(urdf: Path, lock: tuple = ()):
-    model = pin.buildModelFromUrdf(str(urdf))
+def pin_model(urdf: Path, lock: tuple = (), as_meant=None):
+    """Pinocchio's model of ``urdf``; with conftest's ``as_meant``, of the file as ftsmc reads it
+    (rpy round-offs of k pi/2 exact)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        model = pin.buildModelFromUrdf(str(as_meant(urdf, Path(tmp)) if as_meant else urdf))
     if lock:
         model = pin.buildReducedModel(model, [model.getJointId(j) for j in lock], pin.neutral(model))
     model.gravity.linear[:] = [0, 0, -9.81]
@@ -89,9 +93,9 @@ SHIPPED = {"ur5": (), "panda": ("panda_finger_joint1", "panda_finger_joint2")}
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_shipped_robots_match_pinocchio(name):
+def test_shipped_robots_match_pinocchio(name, as_meant):
     gen = Generated(shipped_folders()[name], name)
-    model = pin_model(shipped_folders()[name] / gen.info["urdf"], SHIPPED[name])
+    model = pin_model(shipped_folders()[name] / gen.info["urdf"], SHIPPED[name], as_meant)
     assert gen.info["joints"] == [model.names[k] for k in range(1, model.njoints)]
     p_default = np.array(gen.port("mass", "p_arm")["defaults"], float)
     np.testing.assert_allclose(p_default, pin_params(model), atol=1e-15)        # defaults = Pinocchio's inertias
@@ -362,3 +366,20 @@ def test_rpy_round_off_is_snapped(tmp_path):
     robot = from_urdf(tmp_path / "arm.urdf")
     R = robot.chain.joints[0].R
     assert all(x in (0, 1, -1) for row in R for x in row), R
+
+
+def test_ros_rounded_right_angles_are_read_exactly():
+    """rpy angles written as ROS rounds k pi/2 (1.57079632679, 3.14159265359: the cosine 4.9e-12 is
+    beyond SPEC §8's 1e-12 snap) are read as k pi/2, so the UR5's joint rotations are signed
+    permutations; an angle with fewer decimals (1.5708, 1.57079632) is kept as written."""
+    from mpmath import mp, mpf
+
+    from ftsmc.derive.robots import exact, shipped
+    for joint in shipped("ur5").chain.joints:
+        assert {float(x) for row in joint.R for x in row} <= {0.0, 1.0, -1.0}, (joint.name, joint.R)
+    with mp.workprec(exact.PREC):
+        got = exact.right_angles("1.57079632679 -3.14159265359 1.5708")
+        assert got[0] == mp.pi / 2 and got[1] == -mp.pi and got[2] == mpf("1.5708")
+        assert exact.right_angles("1.57079632 0 0")[0] == mpf("1.57079632")
+        assert exact.right_angles("1.5707963268 0 0")[0] == mp.pi / 2          # pi/2 rounded to 10 decimals
+        assert exact.right_angles("1.5707963269 0 0")[0] == mpf("1.5707963269")   # 1.1e-10 off: not pi/2 to 10 decimals

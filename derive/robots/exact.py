@@ -9,11 +9,14 @@ depends on either. A transform is ``(R, p)``: a 3x3 rotation as nested tuples an
 """
 from __future__ import annotations
 
+from decimal import Decimal, InvalidOperation
+
 from mpmath import mp, mpf
 from mpmath.libmp import round_nearest, to_float
 
 PREC = 256                  # bits: far beyond double, so rounding once gives a unique double
 SNAP = mpf("1e-12")         # SPEC §8: rotation entries this close to 0 or ±1 are exact
+RIGHT_ANGLE_DIGITS = 10     # an rpy angle written with this many decimals or more may be a rounded k pi/2
 
 Vec = tuple
 Mat = tuple
@@ -27,6 +30,30 @@ def parse(text: str | None, count: int, default: str) -> Vec:
     """``count`` numbers from an attribute's decimal text (already checked by urdf_check)."""
     with _ctx():
         return tuple(mpf(x) for x in (text if text is not None else default).split()[:count])
+
+
+def right_angles(text: str | None) -> Vec:
+    """The three angles of an ``rpy`` attribute, each one that is a multiple k pi/2 rounded to the
+    decimals it is written with (at least :data:`RIGHT_ANGLE_DIGITS`) taken as exactly k pi/2.
+
+    SPEC §8 snaps rotation entries within 1e-12 of 0 or ±1; ROS's URDFs write pi/2 as
+    1.57079632679, whose cosine is 4.9e-12, so that rule alone leaves such joints' rotations dense
+    (the UR5's shoulder and wrist, every joint of pybullet's iiwa). The written angle is pi/2 to
+    its last digit, so the exact value is the one meant; an angle written with fewer decimals
+    (1.5708) is kept as written."""
+    angles = parse(text, 3, "0 0 0")
+    out = []
+    with _ctx():
+        for word, x in zip((text or "0 0 0").split()[:3], angles):
+            try:
+                exponent = Decimal(word).as_tuple().exponent
+            except InvalidOperation:
+                exponent = 0
+            k = int(mp.nint(x / (mp.pi / 2)))
+            exact = k * mp.pi / 2
+            close = isinstance(exponent, int) and exponent <= -RIGHT_ANGLE_DIGITS
+            out.append(exact if close and abs(x - exact) <= mpf(5) * mpf(10) ** (exponent - 1) else x)
+    return tuple(out)
 
 
 def value(x) -> mpf:
@@ -110,8 +137,9 @@ def origin(element, snapped: bool) -> tuple[Mat, Vec]:
     """The transform of an ``<origin>`` element (absent: identity)."""
     if element is None:
         return POSE0
-    R = rpy(*parse(element.get("rpy"), 3, "0 0 0"))
-    return (snap(R) if snapped else R), parse(element.get("xyz"), 3, "0 0 0")
+    if not snapped:
+        return rpy(*parse(element.get("rpy"), 3, "0 0 0")), parse(element.get("xyz"), 3, "0 0 0")
+    return snap(rpy(*right_angles(element.get("rpy")))), parse(element.get("xyz"), 3, "0 0 0")
 
 
 def compose(A, B):

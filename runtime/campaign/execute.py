@@ -103,12 +103,21 @@ def outputs(camp: Campaign) -> list[str]:
 
 def claim(camp: Campaign, out, force: bool = False) -> files.Claim:
     """The campaign's hold on ``out`` (files.Claim): new, empty, or this campaign's (resume); a
-    folder held by a running campaign, or another campaign's, is refused."""
+    folder held by a running campaign, another campaign's, or one whose chunks ran other generated
+    code (:attr:`Robot.code_sha256`: derive-all changed the model since), is refused."""
     fp = hashlib.sha256(camp.fingerprint().encode()).hexdigest()
+    code = camp.robot.code_sha256
+
+    def refuse(old: dict) -> str | None:
+        if old.get("fingerprint", fp) != fp:
+            return f"holds a different campaign ({old.get('name')!r}); choose another folder"
+        if old.get("code", code) != code and any((Path(out) / "chunks").glob("*.parquet")):
+            # its chunks ran other generated code: not a resume (without chunks, as committed, all rerun)
+            return (f"holds runs of {camp.name} made with other generated code for {camp.robot.name} (derive-all "
+                    f"has changed it since); remove {Path(out) / 'chunks'} to run it again")
+        return None
     return files.Claim(out, MARKER, outputs(camp), force, {"generator": "ftsmc campaign", "name": camp.name,
-                                                           "fingerprint": fp},
-                       refuse=lambda old: None if old.get("fingerprint", fp) == fp else
-                       f"holds a different campaign ({old.get('name')!r}); choose another folder")
+                                                           "fingerprint": fp, "code": code}, refuse=refuse)
 
 
 def connect(scheduler: str):
