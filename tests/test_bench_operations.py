@@ -62,3 +62,43 @@ def test_shipped_robots_are_counted_and_reported():
         assert ops[r]["baked_inverse"]["div"] == 0 < ops[r]["baked_forward"]["div"]   # RNEA divides by nothing
     text = "\n".join(operations.section(ops))
     assert "## 9. Operation counts" in text and text.count("| ur5 |") == 2
+
+
+def _critical_path(f: ca.Function) -> int:
+    """The longest chain of dependent operations of an SX Function (inputs and constants: 0)."""
+    depth, best = {}, 0
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        if op == ca.OP_OUTPUT:
+            continue
+        d = 0 if op in (ca.OP_INPUT, ca.OP_CONST) else \
+            1 + max([depth.get(i, 0) for i in f.instruction_input(k) if i >= 0] or [0])
+        for o in f.instruction_output(k):
+            depth[o] = d
+        best = max(best, d)
+    return best
+
+
+def test_a_sum_adds_its_latest_term_last():
+    """derive.bridge folds a sum in the order its terms are ready: a term behind a chain of k
+    operations, added to four inputs, leaves a critical path of k + 1 (not k + 4), whichever
+    place SymPy's canonical order gives it; the value is the sum."""
+    import sympy as sp
+
+    from ftsmc.derive.bridge import to_casadi
+    from ftsmc.derive.program import Program
+    from ftsmc.derive.spec import FunctionSpec, Port
+    x = sp.symbols("x0:5", real=True)
+    for name in ("a_first", "z_last"):                  # the chain's symbol sorts before / after the x's
+        prog = Program(prefix=name)
+        y = x[0]
+        for k in range(6):
+            y = prog.let(y * x[1 + k % 4] + 1)           # 2 operations per step: a chain of 12
+        total = x[1] + x[2] + x[3] + x[4] + y
+        f = to_casadi(FunctionSpec("f", "", (Port("x", x),), (("s", sp.Matrix([total])),), defs=tuple(prog.defs)))
+        assert _critical_path(f) == 13, (name, _critical_path(f))
+        v = [0.3, -1.1, 0.7, 2.0, -0.4]
+        want = v[0]
+        for k in range(6):
+            want = want * v[1 + k % 4] + 1
+        assert abs(float(f(v)) - (want + sum(v[1:]))) < 1e-12

@@ -104,11 +104,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a06*a04);
   a08=(a08*a10);
   a08=(a08*a09);
-  a12=(2.f*a01);
-  a12=(a06+a12);
-  a08=(a08*a12);
   a12=sinf(a11);
   a08=(a08*a12);
+  a13=(2.f*a01);
+  a13=(a06+a13);
+  a08=(a08*a13);
   a00=(a00+a08);
   a08=casadi_sq(a04);
   a05=(a05*a08);
