@@ -30,8 +30,7 @@ class UsageError(ValueError):
 def default_models() -> list[tuple[RobotModel, bool]]:
     """(robot, with controllers) of the default set: DEFAULT_ARMS (the paper's 2-link point-mass
     arm with every controller, a 3-link distributed-mass arm) and the shipped URDF robots."""
-    arms = [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
-    return arms + [(shipped(name), True) for name in DEFAULT_ROBOTS]
+    return _planar_default() + [m for name in DEFAULT_ROBOTS for m in _shipped_default(name)]
 
 
 def shipped_folder(name: str) -> Path:

@@ -13,6 +13,7 @@ line takes one.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 
 from dataclasses import dataclass, field
@@ -83,7 +84,6 @@ class Robot:
         """One hash of the model's generated code (the manifest's sha256 of each function's C):
         what a run's result depends on beside its scenario; changed by a derive-all that changed
         any of the model's functions."""
-        import hashlib
         fns = self.folder.manifest["functions"]
         mine = sorted((k, json.dumps(v.get("files", {}), sort_keys=True)) for k, v in fns.items()
                       if v.get("model") == self.name)
