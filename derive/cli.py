@@ -7,7 +7,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from functools import partial
+from functools import lru_cache, partial
 from pathlib import Path
 from typing import Callable
 
@@ -30,7 +30,7 @@ class UsageError(ValueError):
 def default_models() -> list[tuple[RobotModel, bool]]:
     """(robot, with controllers) of the default set: DEFAULT_ARMS (the paper's 2-link point-mass
     arm with every controller, a 3-link distributed-mass arm) and the shipped URDF robots."""
-    return _planar_default() + [m for name in DEFAULT_ROBOTS for m in _shipped_default(name)]
+    return list(_planar_default()) + [m for name in DEFAULT_ROBOTS for m in _shipped_default(name)]
 
 
 def shipped_folder(name: str) -> Path:
@@ -40,8 +40,11 @@ def shipped_folder(name: str) -> Path:
     return Path(str(resources.files("ftsmc.robots"))) / name
 
 
-def _planar_default() -> list[tuple[RobotModel, bool]]:
-    return [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
+@lru_cache(maxsize=None)
+def _planar_default() -> tuple[tuple[RobotModel, bool], ...]:
+    """The default planar arms, built once per process: ``validate_scenario`` reads them before
+    the targets are rendered, and the forked process that renders them inherits them."""
+    return tuple((planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS))
 
 
 def _shipped_default(name: str) -> list[tuple[RobotModel, bool]]:

@@ -3,6 +3,7 @@ and their discrete step and initial state (SPEC §5 "one sample") as function sp
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import sympy as sp
 
@@ -53,8 +54,10 @@ CONTROLLER_IDS = tuple(_TABLE)
 H = sp.Symbol("h", positive=True)
 
 
+@lru_cache(maxsize=None)
 def controller(cid: str) -> Controller:
-    """Compose controller ``cid`` (one of :data:`CONTROLLER_IDS`)."""
+    """Compose controller ``cid`` (one of :data:`CONTROLLER_IDS`); composed once per process (each
+    robot's step uses it, and it is the same for every robot)."""
     if cid not in _TABLE:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLER_IDS)} (got {cid!r})")
     surface, law, obs = _TABLE[cid]
@@ -91,9 +94,9 @@ def step_spec(ctrl: Controller, arm: RobotModel) -> tuple[FunctionSpec, Function
     s, D_hat, u = [], [], []
     for i in range(n):
         e = {surfaces.E1: q[i] - qd[i], surfaces.E2: dq[i] - dqd[i]}
-        s_i = surf.s.subs(e)
-        d_i = obs.D_hat.subs(state[i]).subs(observers.DQ, dq[i])
-        u_i = ddqd[i] - d_i + surf.u_eq.subs(e) + law.u_r.subs(reaching.S, s_i)
+        s_i = surf.s.xreplace(e)
+        d_i = obs.D_hat.xreplace({**state[i], observers.DQ: dq[i]})
+        u_i = ddqd[i] - d_i + surf.u_eq.xreplace(e) + law.u_r.xreplace({reaching.S: s_i})
         s.append(s_i), D_hat.append(d_i), u.append(u_i)
     prog = Program(defs=arm.defs)
     u = sp.Matrix(prog.vec(u))
@@ -111,9 +114,9 @@ def step_spec(ctrl: Controller, arm: RobotModel) -> tuple[FunctionSpec, Function
     for k, xs in enumerate(obs.state):
         for i in range(n):
             sub = {**state[i], observers.F0: f0[i], observers.DQ: dq[i]}
-            v = x[k * n + i] + H * obs.rate[k].subs(sub)
+            v = x[k * n + i] + H * obs.rate[k].xreplace(sub)
             if xs in obs.lower_bounds:
-                v = sp.Max(v, obs.lower_bounds[xs])
+                v = sp.Max(v, obs.lower_bounds[xs], evaluate=False)
             nxt.append(v)
 
     p = param_symbols(ctrl, arm)
@@ -127,7 +130,7 @@ def step_spec(ctrl: Controller, arm: RobotModel) -> tuple[FunctionSpec, Function
         "commanded tau.",
         joint_inputs + (Port("x", x), Port("p", p), joint_port(arm, "tau_max", tau_max)),
         outs, {"x_next": [v.name for v in x]}, solves=solves, defs=needed(prog.defs, matrices(outs, solves)))
-    x0 = [obs.init[k].subs(observers.DQ, dq[i]) for k in range(nx) for i in range(n)]
+    x0 = [obs.init[k].xreplace({observers.DQ: dq[i]}) for k in range(nx) for i in range(n)]
     init = FunctionSpec(
         f"{arm.name}_{ctrl.id}_init",
         f"Initial state of controller {ctrl.id} on {arm.name} from q(0), q'(0) (SPEC §5).",

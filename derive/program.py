@@ -142,13 +142,13 @@ def reverse(prog: Program, exprs, wrt) -> sp.Matrix:
 
 def _let_diff(prog: Program, e, t):
     """``d e / d t`` as an intermediate, the functions of the program (sin, cos of q) replaced by theirs."""
-    d = _diff(e, t)
+    d = derivative(e, t)
     if not d.is_Atom:
         d = prog.let(d.xreplace({f: prog._memo[f] for f in d.atoms(sp.Function) if f in prog._memo}))
     return d
 
 
-def _diff(e, t):
+def derivative(e, t):
     """``d e / d t``: sums and products term by term (SymPy's ``diff`` builds a Derivative first,
     which costs a hundred times more on the program's short polynomials), the rest by ``diff``."""
     if e == t:
@@ -156,10 +156,10 @@ def _diff(e, t):
     if t not in e.free_symbols:
         return sp.S.Zero
     if e.is_Add:
-        return sp.Add(*[_diff(a, t) for a in e.args])
+        return sp.Add(*[derivative(a, t) for a in e.args])
     if e.is_Mul:
         a = e.args
-        return sp.Add(*[sp.Mul(*a[:i], _diff(x, t), *a[i + 1:]) for i, x in enumerate(a) if t in x.free_symbols])
+        return sp.Add(*[sp.Mul(*a[:i], derivative(x, t), *a[i + 1:]) for i, x in enumerate(a) if t in x.free_symbols])
     if e.is_Pow and e.exp.is_Number:
-        return e.exp * e.base ** (e.exp - 1) * _diff(e.base, t)
+        return e.exp * e.base ** (e.exp - 1) * derivative(e.base, t)
     return sp.diff(e, t)

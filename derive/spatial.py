@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .program import Program
+from .program import Program, derivative
 from .robots.model import Body, Chain, RobotModel
 
 Z3 = (sp.S.Zero,) * 3
@@ -436,7 +436,7 @@ def regressor(prog: Program, chain: Chain, kin, dq, ddq, pi: list[tuple]) -> sp.
         cn, cf = _cross_force(v, _inertia_times(body, v))
         F = _add(Ia[0], cn) + _add(Ia[1], cf)
         for c, sym in enumerate(pi[k]):
-            col = prog.vec([sp.diff(e, sym) for e in F])
+            col = prog.vec([derivative(e, sym) for e in F])
             Fc = (col[:3], col[3:])
             for j in range(k, -1, -1):
                 S = _subspace(chain.joints[j])
@@ -448,6 +448,24 @@ def regressor(prog: Program, chain: Chain, kin, dq, ddq, pi: list[tuple]) -> sp.
 
 def inverse_dynamics(prog: Program, robot: RobotModel, a) -> sp.Matrix:
     """``tau = N(q) a + B(q, q') q' + G(q)`` of ``robot`` by Newton–Euler, in ``prog`` (which may
-    extend the robot's own program: its kinematics are then reused)."""
-    kin = kinematics(prog, robot.chain, robot.q)
-    return sp.Matrix(rnea(prog, robot.chain, kin, robot.dq, [prog.let(x) for x in a]))
+    extend the robot's own program: its kinematics are then reused).
+
+    Where ``prog`` is the robot's program extended by nothing but the definitions of the
+    accelerations (a controller's u), the recursion is built once per robot and acceleration
+    symbols (:attr:`RobotModel.shared`) and its definitions are appended: the same program, under
+    the same names, as building it again (the seven controllers of a robot share one)."""
+    a = [prog.let(x) for x in a]
+    k = len(robot.defs)
+    bound = tuple(s for s, _ in prog.defs[k:])
+    if len(prog.defs) < k or any(x is not y for x, y in zip(prog.defs, robot.defs)) or not set(bound) <= set(a):
+        return sp.Matrix(rnea(prog, robot.chain, kinematics(prog, robot.chain, robot.q), robot.dq, a))
+    key = ("inverse_dynamics", tuple(a), bound)
+    if key not in robot.shared:
+        p = Program(prog.prefix, robot.defs + tuple((s, sp.Dummy()) for s in bound))   # the names prog would give
+        tau = rnea(p, robot.chain, kinematics(p, robot.chain, robot.q), robot.dq, a)
+        robot.shared[key] = (sp.Matrix(tau), tuple(p.defs[k + len(bound):]))
+    tau, defs = robot.shared[key]
+    for s, e in defs:
+        prog.defs.append((s, e))
+        prog._memo.setdefault(e, s)
+    return tau.copy()

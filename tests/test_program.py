@@ -56,3 +56,28 @@ def test_jacobian_takes_reverse_mode_for_fewer_outputs_than_inputs():
     forward(prog2, [y2], x)
     assert made_reverse < len(prog2.defs) - before
     assert sp.simplify(inline(J[0, 0], prog.defs) - sp.diff(inline(y, prog.defs), x[0])) == 0
+
+
+def test_a_robots_shared_newton_euler_is_the_program_built_again():
+    """inverse_dynamics builds a robot's recursion once per acceleration symbols and appends it
+    to each controller's program (RobotModel.shared): the program, names included, must be the
+    one building it again gives, whatever the accelerations are defined as."""
+    from ftsmc.derive import spatial
+    from ftsmc.derive.robots import planar_arm
+    arm = planar_arm(3)
+    x = sp.symbols("x0:3", real=True)
+
+    def built(u, shared):
+        prog = Program(defs=arm.defs)
+        a = prog.vec(u)
+        if shared:
+            return prog, spatial.inverse_dynamics(prog, arm, a)
+        kin = spatial.kinematics(prog, arm.chain, arm.q)
+        return prog, sp.Matrix(spatial.rnea(prog, arm.chain, kin, arm.dq, a))
+
+    first = [x[0] * arm.q[1] + 1, sp.sin(x[1]), x[2] ** 2 - arm.dq[0]]
+    other = [x[2] - arm.q[0], x[0] * x[1], sp.cos(x[0]) + 3]
+    built(first, shared=True)                                   # fills arm.shared
+    (p1, t1), (p2, t2) = built(other, shared=True), built(other, shared=False)
+    assert p1.defs == p2.defs and t1 == t2
+    assert len([k for k in arm.shared if k[0] == "inverse_dynamics"]) == 1

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import sympy as sp
 
@@ -78,6 +79,12 @@ class RobotModel:
     @property
     def point_mass(self) -> bool:
         return bool(self.info.get("point_mass", False))
+
+    @cached_property
+    def shared(self) -> dict:
+        """Derivations that several of this robot's functions reuse, filled where they are made
+        (:func:`~ftsmc.derive.spatial.inverse_dynamics`); not part of the model's value."""
+        return {}
 
 
 def friction(joint_names: list[str], dq, planar: bool):
