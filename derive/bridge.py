@@ -12,6 +12,10 @@ import sympy as sp
 from .spec import FunctionSpec, Solve
 from .symbolic import sig
 
+# SX.binary: the same node as ``x + y`` / ``x * y`` (the same simplifications), about 7x faster
+# from Python than the overloaded operators (which try every matrix type first)
+_ADD = lambda x, y: ca.SX.binary(ca.OP_ADD, x, y)                                                # noqa: E731
+_MUL = lambda x, y: ca.SX.binary(ca.OP_MUL, x, y)                                                # noqa: E731
 _UNARY = {
     sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.atan: ca.atan, sp.tanh: ca.tanh,
     sp.exp: ca.exp, sp.log: ca.log, sp.Abs: ca.fabs, sp.sign: ca.sign, sp.asin: ca.asin, sp.acos: ca.acos,
@@ -103,9 +107,9 @@ class _Translator:
         if e.is_Symbol:
             raise BridgeError(f"symbol {e} is not an input")
         if e.is_Add:
-            return self._fold(e, lambda x, y: x + y)
+            return self._fold(e, _ADD)
         if e.is_Mul:
-            return self._fold(e, lambda x, y: x * y)
+            return self._fold(e, _MUL)
         if e.is_Pow:
             return self._pow(*e.args)
         if isinstance(e, sig):
