@@ -7,7 +7,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from functools import lru_cache, partial
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -16,7 +16,7 @@ from .baked import baked_specs, parameter_values
 from .conditions import GainError, check_all, positive
 from .controllers import CONTROLLER_IDS, controller
 from .functions import controller_specs, dynamics_specs
-from .robots import MAX_LINKS, SHIPPED, ModelError, RobotModel, from_urdf, planar_arm, shipped
+from .robots import MAX_LINKS, SHIPPED, ModelError, RobotModel, from_urdf, planar_arm, planar_params, shipped
 
 DEFAULT_ARMS = ("2:pm:ctrl", "3:dm")
 DEFAULT_ROBOTS = tuple(SHIPPED)         # with every controller
@@ -30,7 +30,7 @@ class UsageError(ValueError):
 def default_models() -> list[tuple[RobotModel, bool]]:
     """(robot, with controllers) of the default set: DEFAULT_ARMS (the paper's 2-link point-mass
     arm with every controller, a 3-link distributed-mass arm) and the shipped URDF robots."""
-    return list(_planar_default()) + [m for name in DEFAULT_ROBOTS for m in _shipped_default(name)]
+    return _planar_default() + [m for name in DEFAULT_ROBOTS for m in _shipped_default(name)]
 
 
 def shipped_folder(name: str) -> Path:
@@ -40,11 +40,8 @@ def shipped_folder(name: str) -> Path:
     return Path(str(resources.files("ftsmc.robots"))) / name
 
 
-@lru_cache(maxsize=None)
-def _planar_default() -> tuple[tuple[RobotModel, bool], ...]:
-    """The default planar arms, built once per process: ``validate_scenario`` reads them before
-    the targets are rendered, and the forked process that renders them inherits them."""
-    return tuple((planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS))
+def _planar_default() -> list[tuple[RobotModel, bool]]:
+    return [(planar_arm(n, point_mass=pm), ctrl) for n, pm, ctrl in map(_parse_arm, DEFAULT_ARMS)]
 
 
 def _shipped_default(name: str) -> list[tuple[RobotModel, bool]]:
@@ -121,10 +118,12 @@ def _expand(section: dict) -> dict[str, float]:
     return out
 
 
-def validate_scenario(path, arms: list[tuple[RobotModel, bool]]) -> None:
+def validate_scenario(path, arms: list[tuple[int, bool, bool]]) -> None:
     """Refuse to generate for a design whose gains or nominal model violate a condition: the
-    scenario file at ``path`` (merged over default.toml) on every planar arm of its size. Read as
-    TOML data, so that derive-all runs where nothing is generated yet."""
+    scenario file at ``path`` (merged over default.toml) on every planar arm of its size (``arms``:
+    (links, point mass, with controllers) as ``--arm`` gives them; not derived, so the arms are
+    built once, where they are rendered). Read as TOML data, so that derive-all runs where nothing
+    is generated yet."""
     from ftsmc.runtime import scenario
     from ftsmc.runtime import values
     raw = scenario.merge(scenario.default_data(), scenario.read(path)) if path else scenario.default_data()
@@ -136,17 +135,18 @@ def validate_scenario(path, arms: list[tuple[RobotModel, bool]]) -> None:
             else:
                 values.number(v, f"{sec}.{key}", 0.0)
     nominal, plant = (_expand(raw.get(k, {})) for k in ("nominal", "plant"))
-    for arm, with_ctrl in arms:
-        if not with_ctrl or arm.source != "planar" or len(raw.get("nominal", {}).get("m", [])) != arm.n:
+    for n, point_mass, with_ctrl in arms:
+        if not with_ctrl or len(raw.get("nominal", {}).get("m", [])) != n:
             continue
+        params = planar_params(n, point_mass)
         for cid in CONTROLLER_IDS:
             values = {**nominal, **raw["gains"], **raw.get("controllers", {}).get(cid, {}), "h": raw["h"]}
-            check_all(positive(*arm.params), values)
+            check_all(positive(*params), values)
             try:
                 check_all(controller(cid).conditions, values)
             except GainError as e:
                 raise GainError(f"controller {cid}: {e}") from None
-        check_all(positive(*arm.params), plant)
+        check_all(positive(*params), plant)
 
 
 def render_all(arms: list[tuple[RobotModel, bool]], progress=True, baked=()) -> dict[str, bytes]:
@@ -326,21 +326,21 @@ def _main(ap, argv) -> int:
     out = out_dir(args.out) if args.out is not None else None
     try:
         arms, baked = [], set()
-        for spec in args.arm or ():
-            n, pm, ctrl = _parse_arm(spec)
+        planar = [_parse_arm(spec) for spec in args.arm or ()]
+        for n, pm, ctrl in planar:
             arms.append((planar_arm(n, point_mass=pm), ctrl))
         for r in args.urdf or ():
             arms.append((from_urdf(r["path"], r["name"], r["tip"], r["lock"]), r["ctrl"]))
             baked |= {arms[-1][0].name} if r["bake"] else set()
         if arms:
-            targets, every = [(out or _generated_dir(), lambda: arms, baked)], arms
-        else:                                           # validate_scenario reads the planar arms only
-            targets, every = default_targets(out), _planar_default()
-        names = [a.name for a, _ in every]
+            targets, names = [(out or _generated_dir(), lambda: arms, baked)], [a.name for a, _ in arms]
+        else:
+            targets, names = default_targets(out), []
+            planar = [_parse_arm(spec) for spec in DEFAULT_ARMS]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise UsageError(f"model name {dup[0]} is given twice (use --name)")
-        validate_scenario(args.scenario, every)
+        validate_scenario(args.scenario, planar)
         for arm, _ in arms[len(arms) - len(args.urdf or ()):] if not args.quiet else ():   # what --urdf files needed
             for note in arm.info.get("notes", ()):
                 print(f"derive-all: note: {arm.name}: {note}", file=sys.stderr)

@@ -99,3 +99,10 @@ def test_energy_conserved_without_torque_and_friction(arm):
 def test_bad_link_count_is_refused(bad):
     with pytest.raises(ModelError, match="n_links"):
         planar_arm(bad)
+
+
+@pytest.mark.parametrize("n,point_mass", [(1, True), (2, True), (3, False), (4, False)])
+def test_planar_params_are_the_arms_parameters(n, point_mass):
+    """derive-all checks a scenario's gains against planar_params before any arm is derived."""
+    from ftsmc.derive.robots import planar_params
+    assert planar_params(n, point_mass) == planar_arm(n, point_mass=point_mass).params

@@ -12,7 +12,7 @@ from __future__ import annotations
 from importlib import resources
 
 from .model import Body, Chain, Joint, ModelError, RobotModel
-from .planar import MAX_LINKS, model_name, planar_arm
+from .planar import MAX_LINKS, model_name, planar_arm, planar_params
 from .urdf import MAX_JOINTS, from_urdf
 
 # name -> (file in urdf/, tip link, locked joints): the default set of derive-all
@@ -34,5 +34,5 @@ def shipped(name: str) -> RobotModel:
     return from_urdf(shipped_path(name), name=name, tip=tip, lock=lock)
 
 
-__all__ = ["Body", "Chain", "Joint", "ModelError", "RobotModel", "planar_arm", "from_urdf", "shipped",
+__all__ = ["Body", "Chain", "Joint", "ModelError", "RobotModel", "planar_arm", "planar_params", "from_urdf", "shipped",
            "SHIPPED", "MAX_LINKS", "MAX_JOINTS", "model_name"]

@@ -18,6 +18,14 @@ def model_name(n_links: int, point_mass: bool) -> str:
     return f"arm{n_links}{'pm' if point_mass else 'dm'}"
 
 
+def planar_params(n_links: int, point_mass: bool) -> tuple[sp.Symbol, ...]:
+    """The arm's parameters in SPEC §7's order: m, l (then r, I with distributed mass), g; known
+    without deriving the arm (derive-all checks a scenario's gains against them first)."""
+    m, l = _vec("m", n_links, positive=True), _vec("l", n_links, positive=True)
+    extra = () if point_mass else _vec("r", n_links, positive=True) + _vec("I", n_links, positive=True)
+    return m + l + extra + (sp.Symbol("g", positive=True),)
+
+
 def planar_arm(n_links: int = 2, point_mass: bool = True) -> RobotModel:
     """Link i has mass m_i, length l_i, centre of mass at r_i from its joint and inertia I_i
     about it; ``point_mass=True`` sets r_i = l_i, I_i = 0 (the paper's arm for n = 2).
@@ -28,14 +36,9 @@ def planar_arm(n_links: int = 2, point_mass: bool = True) -> RobotModel:
         raise ModelError(f"n_links must be an integer in 1..{MAX_LINKS} (got {n_links!r})")
     n = n_links
     q, dq = _vec("q", n, real=True), _vec("dq", n, real=True)
-    m, l = _vec("m", n, positive=True), _vec("l", n, positive=True)
-    g = sp.Symbol("g", positive=True)
-    if point_mass:
-        r, inertia = l, (sp.S.Zero,) * n
-        params = m + l + (g,)
-    else:
-        r, inertia = _vec("r", n, positive=True), _vec("I", n, positive=True)
-        params = m + l + r + inertia + (g,)
+    params = planar_params(n, point_mass)
+    m, l, g = params[:n], params[n:2 * n], params[-1]
+    r, inertia = (l, (sp.S.Zero,) * n) if point_mass else (params[2 * n:3 * n], params[3 * n:4 * n])
 
     theta = [sum(q[: i + 1]) for i in range(n)]          # absolute link angles
     omega = [sum(dq[: i + 1]) for i in range(n)]
