@@ -174,7 +174,8 @@ def markdown(res: dict, fw_section: str | None, old_fw_section: str | None) -> s
         if key in ROBOTS or key in res.get("robot_check", {}):     # URDF robots: in section 5
             continue
         cs = res["code_size"].get(key, {})
-        label = "default set (arm2pm + 7 controllers, arm3dm)" if key == "default" else f"`--arm {key[1:]}:dm`"
+        label = ("default set (arm2pm, arm3dm, UR5, Panda: every controller; the robots baked and with "
+                 "derivatives)") if key == "default" else f"`--arm {key[1:]}:dm`"
         L.append(f"| {label} | {_fmt(fig, digits=2)} | {cs.get('files', '')} | {cs.get('lines', 0):,} | "
                  f"{cs.get('bytes', 0):,} | {cs.get('forward_lines', 0):,} |")
     L.append("")
