@@ -134,10 +134,8 @@ def _matrix(tr: _Translator, m: sp.Matrix) -> ca.SX:
     return out
 
 
-def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
-    """``A^-1 b`` for a symmetric positive definite A by a dense LDL^T factorisation: no square
-    roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6. Every
-    column of ``b`` is solved with the one factorisation."""
+def _ldl(A: ca.SX) -> tuple[list, list]:
+    """Dense LDL^T factorisation of a symmetric positive definite A: (L below the diagonal, D)."""
     n = A.shape[0]
     L = [[None] * n for _ in range(n)]
     D = [None] * n
@@ -145,7 +143,32 @@ def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
         D[j] = A[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
         for i in range(j + 1, n):
             L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))) / D[j]
+    return L, D
+
+
+def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
+    """``A^-1 b`` for a symmetric positive definite A by a dense LDL^T factorisation: no square
+    roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6. Every
+    column of ``b`` is solved with the one factorisation."""
+    L, D = _ldl(A)
     return ca.horzcat(*[_substitute(L, D, b[:, c]) for c in range(b.shape[1])])
+
+
+def ldl_inverse(A: ca.SX) -> ca.SX:
+    """``A^-1`` of a symmetric positive definite A: column c's back substitution stops at the
+    diagonal, the entries above it are the mirror of those below (the Panda's N^-1: 274 against
+    454 instructions solving against the identity)."""
+    L, D = _ldl(A)
+    n = len(D)
+    X = [[None] * n for _ in range(n)]
+    for c in range(n):
+        y = [ca.SX(0)] * n
+        y[c] = ca.SX(1)
+        for i in range(c + 1, n):
+            y[i] = -sum((L[i][k] * y[k] for k in range(c, i)), ca.SX(0))
+        for i in reversed(range(c, n)):
+            X[i][c] = X[c][i] = y[i] / D[i] - sum((L[k][i] * X[k][c] for k in range(i + 1, n)), ca.SX(0))
+    return ca.vertcat(*[ca.horzcat(*row) for row in X])
 
 
 def _substitute(L, D, b: ca.SX) -> ca.SX:
@@ -187,8 +210,12 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
             tr.define(s, e)
 
     def solve(out: Solve) -> ca.SX:
-        A, b = _matrix(tr, out.A), _matrix(tr, out.b)
-        return ldl_solve(A, b) if out.symmetric else ca.solve(A, b)
+        A = _matrix(tr, out.A)
+        if not out.symmetric:
+            return ca.solve(A, _matrix(tr, out.b))
+        if out.b == sp.eye(out.A.shape[0]):
+            return ldl_inverse(A)
+        return ldl_solve(A, _matrix(tr, out.b))
 
     for syms, out in spec.solves:
         v = solve(out)

@@ -85,3 +85,21 @@ def test_manifest_records_contract():
             for kind in ("c", "h"):
                 data = (generated_dir() / e["files"][prec][kind]).read_bytes()
                 assert hashlib.sha256(data).hexdigest() == e["files"][prec]["sha256"][kind]
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 7])
+def test_ldl_solve_and_inverse_against_numpy(n):
+    """The bridge's LDL^T solve and its mirrored inverse (dforward's dq''/dtau = N^-1) against
+    NumPy's LAPACK on random symmetric positive definite matrices."""
+    from ftsmc.derive.bridge import ldl_inverse, ldl_solve
+    rng = np.random.default_rng(n)
+    A, b = ca.SX.sym("A", n, n), ca.SX.sym("b", n, 3)
+    f = ca.Function("f", [A, b], [ldl_solve(A, b), ldl_inverse(A)])
+    for _ in range(5):
+        M = rng.normal(size=(n, n))
+        M = M @ M.T + n * np.eye(n)
+        rhs = rng.normal(size=(n, 3))
+        x, inv = (np.array(v) for v in f(M, rhs))
+        np.testing.assert_allclose(x, np.linalg.solve(M, rhs), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(inv, np.linalg.inv(M), rtol=1e-12, atol=1e-12)
+        assert np.array_equal(inv, inv.T)
