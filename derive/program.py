@@ -36,6 +36,12 @@ class Program:
     def vec(self, exprs) -> list[sp.Expr]:
         return [self.let(e) for e in exprs]
 
+    def extend(self, defs) -> None:
+        """Append definitions made by another program under the names this one would give them."""
+        for s, e in defs:
+            self.defs.append((s, e))
+            self._memo.setdefault(e, s)
+
 
 def needed(defs, outputs) -> tuple[tuple[sp.Symbol, sp.Expr], ...]:
     """The definitions ``outputs`` depend on, in program order (dead code removed)."""

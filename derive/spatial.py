@@ -465,7 +465,5 @@ def inverse_dynamics(prog: Program, robot: RobotModel, a) -> sp.Matrix:
         tau = rnea(p, robot.chain, kinematics(p, robot.chain, robot.q), robot.dq, a)
         robot.shared[key] = (sp.Matrix(tau), tuple(p.defs[k + len(bound):]))
     tau, defs = robot.shared[key]
-    for s, e in defs:
-        prog.defs.append((s, e))
-        prog._memo.setdefault(e, s)
+    prog.extend(defs)
     return tau.copy()
