@@ -367,7 +367,7 @@ def front_figure(outcomes: list[Outcome], path: Path) -> None:
         if len(pts):
             ax.scatter(pts[:, 0], pts[:, 1], s=16, color=color, label=f"{o.controller} (feasible)")
         ax.scatter([o.result["chatter"]], [o.result["settling"]], s=120, marker="*", color=color,
-                   edgecolor="black", zorder=5)
+                   edgecolor="black", zorder=5, label=f"{o.controller} (chosen)")
     chat = [p["chatter"] for o in outcomes for p in o.front]
     ax.set_xscale("log" if chat and min(chat) > 0 else "linear")
     ax.set_yscale("log")
