@@ -453,7 +453,7 @@ def inverse_dynamics(prog: Program, robot: RobotModel, a) -> sp.Matrix:
     Where ``prog`` is the robot's program extended by nothing but the definitions of the
     accelerations (a controller's u), the recursion is built once per robot and acceleration
     symbols (:attr:`RobotModel.shared`) and its definitions are appended: the same program, under
-    the same names, as building it again (the seven controllers of a robot share one)."""
+    the same names, as building it again (a robot's ten controllers share one)."""
     a = [prog.let(x) for x in a]
     k = len(robot.defs)
     bound = tuple(s for s, _ in prog.defs[k:])
