@@ -162,23 +162,21 @@ def ldl_inverse(A: ca.SX) -> ca.SX:
     n = len(D)
     X = [[None] * n for _ in range(n)]
     for c in range(n):
-        y = [ca.SX(0)] * n
-        y[c] = ca.SX(1)
-        for i in range(c + 1, n):
-            y[i] = -sum((L[i][k] * y[k] for k in range(c, i)), ca.SX(0))
-        for i in reversed(range(c, n)):
-            X[i][c] = X[c][i] = y[i] / D[i] - sum((L[k][i] * X[k][c] for k in range(i + 1, n)), ca.SX(0))
+        x = _substitute(L, D, ca.SX.eye(n)[:, c], first=c)
+        for i in range(c, n):
+            X[i][c] = X[c][i] = x[i]
     return ca.vertcat(*[ca.horzcat(*row) for row in X])
 
 
-def _substitute(L, D, b: ca.SX) -> ca.SX:
-    """``(L D L^T)^-1 b`` for one column: forward, diagonal and back substitution."""
+def _substitute(L, D, b: ca.SX, first: int = 0) -> ca.SX:
+    """``(L D L^T)^-1 b`` for one column: forward, diagonal and back substitution; the back
+    substitution stops at entry ``first`` (the entries above it are left zero)."""
     n = len(D)
     y = [None] * n
     for i in range(n):
         y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
-    x = [None] * n
-    for i in reversed(range(n)):
+    x = [ca.SX(0)] * n
+    for i in reversed(range(first, n)):
         x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
     return ca.vertcat(*x)
 
