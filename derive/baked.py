@@ -54,14 +54,15 @@ def baked_specs(robot: RobotModel, values: dict | None = None, unbaked: list[Fun
                 ) -> list[FunctionSpec]:
     """forward, inverse, mass, coriolis, gravity, dforward and dinverse of ``robot`` with its
     parameters (:func:`parameter_values` of ``values``) baked in, named ``<model>_baked_<kind>``;
-    the forward dynamics in whichever form (composite-rigid-body solve or articulated-body
-    recursion) has fewer instructions once baked. ``unbaked``: the robot's ``dynamics_specs``, if
-    already derived (not derived again)."""
+    the forward dynamics in whichever form (composite-rigid-body solve, factored from the tip, or
+    articulated-body recursion) has fewer instructions once baked. ``unbaked``: the robot's
+    ``dynamics_specs``, if already derived (not derived again)."""
     vals = parameter_values(robot, values)
     have = {s.name: s for s in unbaked or ()}
     get = lambda kind, make: have.get(f"{robot.name}_dynamics_{kind}") or make(robot)            # noqa: E731
     specs = [get("inverse", inverse_spec), *matrix_specs(robot), get("dforward", dforward_spec),
              get("dinverse", dinverse_spec)]
-    forms = [forward_spec(robot, form="crba")] + ([forward_spec(robot, form="aba")] if robot.source == "urdf" else [])
+    forms = [forward_spec(robot, form="crba", order="tip")]
+    forms += [forward_spec(robot, form="aba")] if robot.source == "urdf" else []
     name = lambda spec: f"{robot.name}_baked_{spec.name.rsplit('_', 1)[1]}"                      # noqa: E731
     return [fewest([bake(f, vals, name(f)) for f in forms])] + [bake(s, vals, name(s)) for s in specs]

@@ -134,11 +134,22 @@ def _matrix(tr: _Translator, m: sp.Matrix) -> ca.SX:
     return out
 
 
-def _ldl(A: ca.SX) -> tuple[list, list]:
-    """Dense LDL^T factorisation of a symmetric positive definite A: (L below the diagonal, D)."""
+def _ldl(A: ca.SX, order: str = "root") -> tuple[list, list]:
+    """Dense factorisation of a symmetric positive definite A without square roots, (L below the
+    diagonal, D): ``order="root"`` A = L D L^T eliminating from the first row; ``"tip"`` A = L^T D L
+    eliminating from the last (Featherstone's LTDL, 2005). For a mass matrix the last row (the tip
+    body's) is the first the composite-rigid-body recursion completes, so the tip order starts
+    while the recursion runs instead of after it."""
     n = A.shape[0]
     L = [[None] * n for _ in range(n)]
     D = [None] * n
+    if order == "tip":                  # sums fold the earliest-ready terms first, the latest last
+        for k in reversed(range(n)):
+            later = list(reversed(range(k + 1, n)))
+            D[k] = A[k, k] - sum((L[m][k] * L[m][k] * D[m] for m in later), ca.SX(0))
+            for j in range(k):
+                L[k][j] = (A[k, j] - sum((L[m][k] * L[m][j] * D[m] for m in later), ca.SX(0))) / D[k]
+        return L, D
     for j in range(n):
         D[j] = A[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
         for i in range(j + 1, n):
@@ -146,37 +157,43 @@ def _ldl(A: ca.SX) -> tuple[list, list]:
     return L, D
 
 
-def ldl_solve(A: ca.SX, b: ca.SX) -> ca.SX:
-    """``A^-1 b`` for a symmetric positive definite A by a dense LDL^T factorisation: no square
-    roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6. Every
-    column of ``b`` is solved with the one factorisation."""
-    L, D = _ldl(A)
-    return ca.horzcat(*[_substitute(L, D, b[:, c]) for c in range(b.shape[1])])
+def ldl_solve(A: ca.SX, b: ca.SX, order: str = "root") -> ca.SX:
+    """``A^-1 b`` for a symmetric positive definite A by a dense factorisation (:func:`_ldl`): no
+    square roots and about a fifth of the operations of CasADi's generic (QR) solve at n = 6.
+    Every column of ``b`` is solved with the one factorisation."""
+    L, D = _ldl(A, order)
+    return ca.horzcat(*[_substitute(L, D, b[:, c], order) for c in range(b.shape[1])])
 
 
-def ldl_inverse(A: ca.SX) -> ca.SX:
-    """``A^-1`` of a symmetric positive definite A: column c's back substitution stops at the
-    diagonal, the entries above it are the mirror of those below (the Panda's N^-1: 274 against
+def ldl_inverse(A: ca.SX, order: str = "root") -> ca.SX:
+    """``A^-1`` of a symmetric positive definite A: column c's last substitution stops at the
+    diagonal, the entries beyond it are the mirror of the others (the Panda's N^-1: 274 against
     454 instructions solving against the identity)."""
-    L, D = _ldl(A)
+    L, D = _ldl(A, order)
     n = len(D)
     X = [[None] * n for _ in range(n)]
     for c in range(n):
-        x = _substitute(L, D, ca.SX.eye(n)[:, c], first=c)
-        for i in range(c, n):
+        x = _substitute(L, D, ca.SX.eye(n)[:, c], order, stop=c)
+        for i in (range(c, n) if order == "root" else range(c + 1)):
             X[i][c] = X[c][i] = x[i]
     return ca.vertcat(*[ca.horzcat(*row) for row in X])
 
 
-def _substitute(L, D, b: ca.SX, first: int = 0) -> ca.SX:
-    """``(L D L^T)^-1 b`` for one column: forward, diagonal and back substitution; the back
-    substitution stops at entry ``first`` (the entries above it are left zero)."""
+def _substitute(L, D, b: ca.SX, order: str = "root", stop: int | None = None) -> ca.SX:
+    """``A^-1 b`` for one column of b, A factored by :func:`_ldl` in ``order``: two triangular
+    substitutions and the diagonal. The second substitution stops at entry ``stop`` (the entries
+    it would compute after it are left zero)."""
     n = len(D)
-    y = [None] * n
+    y, x = [None] * n, [ca.SX(0)] * n
+    if order == "tip":                  # L^T y = b from the last row, then L x = y / D from the first
+        for k in reversed(range(n)):
+            y[k] = b[k] - sum((L[m][k] * y[m] for m in reversed(range(k + 1, n))), ca.SX(0))
+        for k in range(n if stop is None else stop + 1):
+            x[k] = y[k] / D[k] - sum((L[k][j] * x[j] for j in range(k)), ca.SX(0))
+        return ca.vertcat(*x)
     for i in range(n):
         y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
-    x = [ca.SX(0)] * n
-    for i in reversed(range(first, n)):
+    for i in reversed(range(stop or 0, n)):
         x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
     return ca.vertcat(*x)
 
@@ -212,8 +229,8 @@ def to_casadi(spec: FunctionSpec) -> ca.Function:
         if not out.symmetric:
             return ca.solve(A, _matrix(tr, out.b))
         if out.b == sp.eye(out.A.shape[0]):
-            return ldl_inverse(A)
-        return ldl_solve(A, _matrix(tr, out.b))
+            return ldl_inverse(A, out.order)
+        return ldl_solve(A, _matrix(tr, out.b), out.order)
 
     for syms, out in spec.solves:
         v = solve(out)

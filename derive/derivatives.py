@@ -8,9 +8,9 @@ the Newton–Euler program differentiated by the 2n joint coordinates, one rever
 torque (:func:`~ftsmc.derive.program.reverse`; about a fifth fewer operations than 2n forward
 tangents); forward dynamics ``q'' = N^-1 (tau - h - F)`` then
 gives ``d q''/d tau = N^-1`` and ``d q''/d(q, q') = -N^-1 (d tau/d(q, q') + (0, dF/dq'))`` at
-``q'' = FD(q, q', tau)``, with one LDL^T factorisation of N for every column. Differentiating the
-whole forward dynamics instead (through the LDL^T solve or the articulated-body recursion) costs
-about twice the instructions (``docs/optimal-control.md``).
+``q'' = FD(q, q', tau)``, with one L^T D L factorisation of N (from the tip, ``bridge._ldl``) for
+every column. Differentiating the whole forward dynamics instead (through the LDL^T solve or the
+articulated-body recursion) costs about twice the instructions (``docs/optimal-control.md``).
 """
 from __future__ import annotations
 
@@ -48,9 +48,9 @@ def dforward_spec(robot: RobotModel, name: str | None = None) -> FunctionSpec:
     tau_id = spatial.inverse_dynamics(prog, robot, ddq)            # = tau - F at q'' = FD(q, q', tau)
     J = jacobian(prog, list(tau_id), robot.q + robot.dq)
     Jq, Jv = J[:, :n], J[:, n:] + jacobian(prog, list(robot.F), robot.dq)
-    solves = ((ddq, Solve(N, sp.Matrix(tau_s) - robot.h - robot.F, symmetric=True)),)
-    outs = (("ddq", sp.Matrix(ddq)), ("ddq_dq", Solve(N, -Jq, symmetric=True)),
-            ("ddq_ddq", Solve(N, -Jv, symmetric=True)), ("ddq_dtau", Solve(N, sp.eye(n), symmetric=True)))
+    tip = lambda b: Solve(N, b, symmetric=True, order="tip")                                     # noqa: E731
+    solves = ((ddq, tip(sp.Matrix(tau_s) - robot.h - robot.F)),)
+    outs = (("ddq", sp.Matrix(ddq)), ("ddq_dq", tip(-Jq)), ("ddq_ddq", tip(-Jv)), ("ddq_dtau", tip(sp.eye(n))))
     return FunctionSpec(name or f"{robot.name}_dynamics_dforward",
                         "Forward dynamics q'' = N^-1 (tau - B q' - G - F) and its derivatives dq''/dq, dq''/dq', "
                         "dq''/dtau = N^-1 (row i: q''_i); tau is the total joint torque.", ports, outs,

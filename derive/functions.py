@@ -18,7 +18,7 @@ def _spec(name, doc, inputs, outputs, defs=(), entries=None) -> FunctionSpec:
 
 
 def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bias", solver: str = "ldl",
-                 name: str | None = None, form: str = "fewest") -> FunctionSpec:
+                 name: str | None = None, form: str = "fewest", order: str = "root") -> FunctionSpec:
     """Forward dynamics ``q'' = N^-1 (tau - B q' - G - F)``.
 
     Planar family: an LDL^T solve (``solver="generic"``: CasADi's) of the symmetric Lagrangian N
@@ -27,11 +27,12 @@ def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bia
     lowers their count (chosen by ``ftsmc bench``). URDF robots (``form``): ``"crba"`` the same
     solve of the composite-rigid-body N against the Newton–Euler bias (O(n^3)), ``"aba"`` the
     articulated-body algorithm (O(n)), ``"fewest"`` whichever of the two has fewer CasADi
-    instructions for this robot (``ftsmc bench`` counts both on chains of 2 to 16 joints)."""
+    instructions for this robot (``ftsmc bench`` counts both on chains of 2 to 16 joints).
+    ``order``: where the LDL^T factorisation starts (:class:`~ftsmc.derive.spec.Solve`)."""
     ports = dynamics_ports(robot)
     name = name or f"{robot.name}_dynamics_forward"
     if robot.source == "urdf" and form == "fewest":
-        return fewest([forward_spec(robot, name=name, form="crba"), _aba_spec(robot, name)])
+        return fewest([forward_spec(robot, name=name, form="crba", order=order), _aba_spec(robot, name)])
     if robot.source == "urdf" and form == "aba":
         return _aba_spec(robot, name)
     h = robot.h if coriolis == "bias" else robot.B * sp.Matrix(robot.dq) + robot.G
@@ -39,7 +40,7 @@ def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bia
     if trig == "absolute":
         both = absolute_angle_trig(both, robot.q)
     return _spec(name, "Forward dynamics q'' = N^-1 (tau - B q' - G - F); tau is the total joint torque.",
-                 ports, (("ddq", Solve(both[:, :robot.n], both[:, robot.n:], symmetric=solver == "ldl")),), robot.defs)
+                 ports, (("ddq", Solve(both[:, :robot.n], both[:, robot.n:], symmetric=solver == "ldl", order=order)),), robot.defs)
 
 
 def _aba_spec(robot: RobotModel, name: str) -> FunctionSpec:

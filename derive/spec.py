@@ -14,11 +14,19 @@ import sympy as sp
 class Solve:
     """The columns ``A^-1 b`` (kept unexpanded: a linear solve, not a symbolic inverse).
 
-    ``symmetric``: A is symmetric positive definite (a mass matrix), solved by LDL^T."""
+    ``symmetric``: A is symmetric positive definite (a mass matrix), solved by LDL^T; ``order``
+    which end of a mass matrix the factorisation starts from: ``"root"`` (L D L^T, the first
+    joint) or ``"tip"`` (L^T D L, the last joint: shorter dependency chains after the
+    composite-rigid-body recursion, ``bridge._ldl``)."""
 
     A: sp.Matrix
     b: sp.Matrix
     symmetric: bool = False
+    order: str = "root"
+
+    def __post_init__(self):
+        if self.order not in ("root", "tip"):
+            raise ValueError(f"Solve: order must be 'root' or 'tip' (got {self.order!r})")
 
     @property
     def shape(self):

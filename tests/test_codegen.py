@@ -87,19 +87,37 @@ def test_manifest_records_contract():
                 assert hashlib.sha256(data).hexdigest() == e["files"][prec]["sha256"][kind]
 
 
+@pytest.mark.parametrize("order", ["root", "tip"])
 @pytest.mark.parametrize("n", [1, 2, 5, 7])
-def test_ldl_solve_and_inverse_against_numpy(n):
-    """The bridge's LDL^T solve and its mirrored inverse (dforward's dq''/dtau = N^-1) against
-    NumPy's LAPACK on random symmetric positive definite matrices."""
-    from ftsmc.derive.bridge import ldl_inverse, ldl_solve
+def test_ldl_solve_and_inverse_against_numpy(n, order):
+    """The bridge's LDL^T (root) and L^T D L (tip) solves and their mirrored inverses (dforward's
+    dq''/dtau = N^-1) against NumPy's LAPACK on random symmetric positive definite matrices; the
+    factors multiply back to the matrix in the order named (L unit lower triangular, D > 0)."""
+    from ftsmc.derive.bridge import _ldl, ldl_inverse, ldl_solve
     rng = np.random.default_rng(n)
     A, b = ca.SX.sym("A", n, n), ca.SX.sym("b", n, 3)
-    f = ca.Function("f", [A, b], [ldl_solve(A, b), ldl_inverse(A)])
+    L, D = _ldl(A, order)
+    Lm = ca.SX.eye(n)
+    for i in range(n):
+        for j in range(i):
+            Lm[i, j] = L[i][j]
+    f = ca.Function("f", [A, b], [ldl_solve(A, b, order), ldl_inverse(A, order), Lm, ca.vertcat(*D)])
     for _ in range(5):
         M = rng.normal(size=(n, n))
         M = M @ M.T + n * np.eye(n)
         rhs = rng.normal(size=(n, 3))
-        x, inv = (np.array(v) for v in f(M, rhs))
+        x, inv, Lf, d = (np.array(v) for v in f(M, rhs))
         np.testing.assert_allclose(x, np.linalg.solve(M, rhs), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(inv, np.linalg.inv(M), rtol=1e-12, atol=1e-12)
         assert np.array_equal(inv, inv.T)
+        product = Lf @ np.diag(d[:, 0]) @ Lf.T if order == "root" else Lf.T @ np.diag(d[:, 0]) @ Lf
+        np.testing.assert_allclose(product, M, rtol=1e-12, atol=1e-12)
+        assert np.all(d > 0) and np.array_equal(np.tril(Lf), Lf)
+
+
+def test_solve_order_is_checked():
+    import sympy as sp
+
+    from ftsmc.derive.spec import Solve
+    with pytest.raises(ValueError, match="order must be 'root' or 'tip'"):
+        Solve(sp.eye(2), sp.ones(2, 1), symmetric=True, order="leaf")
