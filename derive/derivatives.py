@@ -46,11 +46,13 @@ def dforward_spec(robot: RobotModel, name: str | None = None) -> FunctionSpec:
     N = robot.N
     prog = Program(defs=robot.defs)
     tau_id = spatial.inverse_dynamics(prog, robot, ddq)            # = tau - F at q'' = FD(q, q', tau)
-    J = jacobian(prog, list(tau_id), robot.q + robot.dq)
-    Jq, Jv = J[:, :n], J[:, n:] + jacobian(prog, list(robot.F), robot.dq)
+    # the sweeps start from -tau: the negation of dq''/d(q, q') is folded into their products
+    # (the Panda's dforward: 74 -> 20 negations)
+    J = jacobian(prog, [-t for t in tau_id], robot.q + robot.dq)
+    Jq, Jv = J[:, :n], J[:, n:] - jacobian(prog, list(robot.F), robot.dq)
     tip = lambda b: Solve(N, b, symmetric=True, order="tip")                                     # noqa: E731
     solves = ((ddq, tip(sp.Matrix(tau_s) - robot.h - robot.F)),)
-    outs = (("ddq", sp.Matrix(ddq)), ("ddq_dq", tip(-Jq)), ("ddq_ddq", tip(-Jv)), ("ddq_dtau", tip(sp.eye(n))))
+    outs = (("ddq", sp.Matrix(ddq)), ("ddq_dq", tip(Jq)), ("ddq_ddq", tip(Jv)), ("ddq_dtau", tip(sp.eye(n))))
     return FunctionSpec(name or f"{robot.name}_dynamics_dforward",
                         "Forward dynamics q'' = N^-1 (tau - B q' - G - F) and its derivatives dq''/dq, dq''/dq', "
                         "dq''/dtau = N^-1 (row i: q''_i); tau is the total joint torque.", ports, outs,
