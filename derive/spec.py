@@ -27,6 +27,8 @@ class Solve:
     def __post_init__(self):
         if self.order not in ("root", "tip"):
             raise ValueError(f"Solve: order must be 'root' or 'tip' (got {self.order!r})")
+        if self.order == "tip" and not self.symmetric:
+            raise ValueError("Solve: order='tip' needs symmetric=True (it orders an LDL^T factorisation)")
 
     @property
     def shape(self):

@@ -121,3 +121,5 @@ def test_solve_order_is_checked():
     from ftsmc.derive.spec import Solve
     with pytest.raises(ValueError, match="order must be 'root' or 'tip'"):
         Solve(sp.eye(2), sp.ones(2, 1), symmetric=True, order="leaf")
+    with pytest.raises(ValueError, match="needs symmetric=True"):
+        Solve(sp.eye(2), sp.ones(2, 1), order="tip")
