@@ -39,8 +39,9 @@ def forward_spec(robot: RobotModel, trig: str = "absolute", coriolis: str = "bia
     both = robot.N.row_join(sp.Matrix(ports[2].symbols) - h - robot.F)
     if trig == "absolute":
         both = absolute_angle_trig(both, robot.q)
+    ddq = Solve(both[:, :robot.n], both[:, robot.n:], symmetric=solver == "ldl", order=order)
     return _spec(name, "Forward dynamics q'' = N^-1 (tau - B q' - G - F); tau is the total joint torque.",
-                 ports, (("ddq", Solve(both[:, :robot.n], both[:, robot.n:], symmetric=solver == "ldl", order=order)),), robot.defs)
+                 ports, (("ddq", ddq),), robot.defs)
 
 
 def _aba_spec(robot: RobotModel, name: str) -> FunctionSpec:
