@@ -459,7 +459,7 @@ def inverse_dynamics(prog: Program, robot: RobotModel, a) -> sp.Matrix:
     bound = tuple(s for s, _ in prog.defs[k:])
     if len(prog.defs) < k or any(x is not y for x, y in zip(prog.defs, robot.defs)) or not set(bound) <= set(a):
         return sp.Matrix(rnea(prog, robot.chain, kinematics(prog, robot.chain, robot.q), robot.dq, a))
-    key = ("inverse_dynamics", tuple(a), bound)
+    key = ("inverse_dynamics", prog.prefix, tuple(a), bound)          # the names depend on the prefix
     if key not in robot.shared:
         p = Program(prog.prefix, robot.defs + tuple((s, sp.Dummy()) for s in bound))   # the names prog would give
         tau = rnea(p, robot.chain, kinematics(p, robot.chain, robot.q), robot.dq, a)
