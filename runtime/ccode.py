@@ -19,6 +19,7 @@ _LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:e[+-]?\d+)?|\d+e[+-]?\d+)(?![\w.])
 _BODY = "static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {\n"
 _RELEASE = re.compile(r"void \w+_release\(int mem\) \{\n")
 _UNUSED = "  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n"
+_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
 
 
 def specialize_powers(f: ca.Function) -> ca.Function:
@@ -61,6 +62,25 @@ def single_precision(text: str) -> str:
     return _LITERAL.sub(lambda m: m.group(1) + "f", text)
 
 
+def branch_free_inputs(body: str) -> str:
+    """``body`` (the text after CasADi's function head) with each input entry read as
+    ``in<k>[j]`` from one pointer per input, set once at the top, for CasADi's
+    ``arg[k]? arg[k][j] : 0`` at every read. The meaning is kept (a NULL input reads as zeros),
+    but the branches go: gcc -O2 threads jumps over the repeated tests of the same pointers and
+    duplicates code between them, which splits sin/cos pairs it would otherwise fuse into one
+    ``sincos`` (three of the UR5 inverse's five pairs) and slows inverse dynamics by up to a
+    quarter (BENCHMARKS.md)."""
+    reads: dict[int, int] = {}
+    for m in _READ.finditer(body):
+        k, j = int(m.group(1)), int(m.group(2))
+        reads[k] = max(reads.get(k, 0), j + 1)
+    if not reads:
+        return body
+    head = [f"  static const casadi_real ftsmc_zeros[{max(reads.values())}] = {{0}};\n"]
+    head += [f"  const casadi_real* in{k} = arg[{k}] ? arg[{k}] : ftsmc_zeros;\n" for k in sorted(reads)]
+    return "".join(head) + _READ.sub(lambda m: f"in{m.group(1)}[{m.group(2)}]", body)
+
+
 def generate(f: ca.Function, precision: str, note: str) -> tuple[str, str]:
     """C source and header of ``f`` (casadi_int int; casadi_real double or float), ``note`` on top."""
     if precision not in ("double", "float"):
@@ -75,7 +95,8 @@ def generate(f: ca.Function, precision: str, note: str) -> tuple[str, str]:
     if c.count(_BODY) != 1:
         raise RuntimeError(f"{f.name()}: unexpected CasADi output (function body not found)")
     # -Wextra: CasADi passes work pointers and memory ids a function may not use
-    c = c.replace(_BODY, _BODY + _UNUSED)
+    head, body = c.split(_BODY)
+    c = head + _BODY + _UNUSED + branch_free_inputs(body)
     c = _RELEASE.sub(lambda m: m.group(0) + "  (void)mem;\n", c)
     if precision == "float":
         c = single_precision(c)

@@ -66,10 +66,12 @@ static const casadi_int casadi_s2[3] = {4, 1, 1};
 /* arm2pm_ftdo_init:(q[2],dq[2],p[19])->(x0[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[2] = {0};
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
   casadi_real a0;
-  a0=arg[1]? arg[1][0] : 0;
+  a0=in1[0];
   if (res[0]!=0) res[0][0]=a0;
-  a0=arg[1]? arg[1][1] : 0;
+  a0=in1[1];
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;

@@ -66,15 +66,18 @@ static const casadi_int casadi_s2[3] = {8, 1, 1};
 /* arm2pm_proposed_init:(q[2],dq[2],p[28])->(x0[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[16] = {0};
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
   casadi_real a0, a1;
-  a0=arg[1]? arg[1][0] : 0;
+  a0=in1[0];
   if (res[0]!=0) res[0][0]=a0;
-  a0=arg[1]? arg[1][1] : 0;
+  a0=in1[1];
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
-  a1=arg[2]? arg[2][15] : 0;
+  a1=in2[15];
   if (res[0]!=0) res[0][4]=a1;
   if (res[0]!=0) res[0][5]=a1;
   if (res[0]!=0) res[0][6]=a0;

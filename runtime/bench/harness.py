@@ -1,6 +1,6 @@
 """Shared pieces of ``ftsmc bench``: run modes, statistics, the C timing harness
-(``csrc/bench_harness.c``), Python timing, round-robin sampling, CasADi code generation with
-derive-all's options, and the agreement check every contender passes before it is timed."""
+(``csrc/bench_harness.c``), Python timing, round-robin sampling, CasADi code generation as
+derive-all emits it, and the agreement check every contender passes before it is timed."""
 from __future__ import annotations
 
 import ctypes
@@ -14,9 +14,9 @@ import casadi as ca
 import numpy as np
 
 from ..build import build_shared
+from ..ccode import generate
 
 CHECK_TOL = 1e-10                   # max |a - b| / max(1, max |a|) against the reference
-CODEGEN_OPTS = {"with_header": True, "casadi_int": "int", "casadi_real": "double"}   # as derive/codegen.py
 
 
 class Modes:
@@ -142,11 +142,12 @@ def interleaved(samplers: dict, repeats: int) -> dict:
 
 
 def codegen_c(f: ca.Function, folder: Path) -> Path:
-    """C and header of ``f`` with the options derive-all uses (``casadi_int`` int, double)."""
+    """Double C and header of ``f`` as derive-all emits them (:func:`~ftsmc.runtime.ccode.generate`),
+    so every CasADi contender gets the same C as ours."""
     folder.mkdir(parents=True, exist_ok=True)
-    cg = ca.CodeGenerator(f.name() + ".c", CODEGEN_OPTS)
-    cg.add(f)
-    cg.generate(str(folder) + "/")
+    c, h = generate(f, "double", "")
+    (folder / (f.name() + ".h")).write_text(h)
+    (folder / (f.name() + ".c")).write_text(c)
     return folder / (f.name() + ".c")
 
 

@@ -7,7 +7,7 @@ given as the manifest's plain data, with the inertias and g as constants of the 
 (``*_baked``) and as the symbols ``p_arm``, and saves them as CasADi Functions. Here they get the
 friction of the generated functions (Fc tanh(q'/vs) + Fv q' off tau, its derivative in dq''/dq')
 and are re-made with ``cse`` like every derive-all function, so their C comes from the same
-generator with the same options as ours (:func:`~.harness.codegen_c`). Nothing of Pinocchio is
+generator, emitted as ours is (:func:`~.harness.codegen_c`). Nothing of Pinocchio is
 committed: only this harness, which includes its headers.
 """
 from __future__ import annotations

@@ -64,6 +64,9 @@ static const casadi_int casadi_s1[3] = {7, 7, 1};
 /* panda_baked_coriolis_f32:(q[7],dq[7])->(B[7x7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[7] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -101,19 +104,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a408, a409, a410, a411, a412, a413, a414, a415, a416, a417, a418, a419;
   casadi_real a420, a421, a422, a423, a424, a425, a426, a427, a428, a429, a430;
   a000=3.1600000000000000e-01f;
-  a001=arg[0]? arg[0][1] : 0;
+  a001=in0[1];
   a002=sinf(a001);
   a003=(a000*a002);
-  a004=arg[0]? arg[0][2] : 0;
+  a004=in0[2];
   a005=sinf(a004);
   a006=(a003*a005);
   a007=3.2286039999999998e+00f;
-  a008=arg[1]? arg[1][2] : 0;
+  a008=in1[2];
   a004=cosf(a004);
   a003=(a003*a004);
   a009=(a008*a003);
   a001=cosf(a001);
-  a010=arg[1]? arg[1][1] : 0;
+  a010=in1[1];
   a011=-3.1600000000000000e-01f;
   a011=(a011*a005);
   a012=(a010*a011);
@@ -130,7 +133,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=(a013+a018);
   a018=5.0000000000000000e-01f;
   a019=(a010*a004);
-  a020=arg[1]? arg[1][0] : 0;
+  a020=in1[0];
   a021=(a002*a005);
   a022=(a020*a021);
   a023=(a019+a022);
@@ -319,7 +322,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a003*a062);
   a049=(a049+a075);
   a075=-8.2500000000000004e-02f;
-  a076=arg[0]? arg[0][3] : 0;
+  a076=in0[3];
   a077=sinf(a076);
   a078=(a075*a077);
   a078=(a078*a021);
@@ -347,7 +350,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=(a079*a085);
   a091=9.8502069329999997e-02f;
   a092=(a021*a088);
-  a093=arg[1]? arg[1][3] : 0;
+  a093=in1[3];
   a094=(a093-a019);
   a095=(a094*a080);
   a092=(a092+a095);
@@ -548,7 +551,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a139+a144);
   a144=(a101*a139);
   a049=(a049+a144);
-  a144=arg[0]? arg[0][4] : 0;
+  a144=in0[4];
   a145=cosf(a144);
   a146=3.8400000000000001e-01f;
   a147=(a146*a021);
@@ -573,7 +576,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=(a010*a155);
   a156=(a153+a156);
   a157=(a089*a156);
-  a158=arg[1]? arg[1][4] : 0;
+  a158=in1[4];
   a159=(a158+a081);
   a083=(a159-a083);
   a160=(a144*a021);
@@ -961,7 +964,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a241=(a241+a240);
   a240=(a021*a241);
   a049=(a049+a240);
-  a240=arg[0]? arg[0][5] : 0;
+  a240=in0[5];
   a019=sinf(a240);
   a244=(a019*a176);
   a240=cosf(a240);
@@ -1008,7 +1011,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a266=(a245*a257);
   a267=-1.7527158934999999e-02f;
   a268=(a171*a264);
-  a269=arg[1]? arg[1][5] : 0;
+  a269=in1[5];
   a270=(a269+a165);
   a167=(a270+a167);
   a164=(a167-a164);
@@ -1267,7 +1270,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050+a042);
   a042=(a001*a050);
   a049=(a049+a042);
-  a042=arg[0]? arg[0][6] : 0;
+  a042=in0[6];
   a072=cosf(a042);
   a046=(a072*a244);
   a042=sinf(a042);
@@ -1327,7 +1330,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a338=(a028*a327);
   a339=1.5027794863400001e-01f;
   a340=(a265*a336);
-  a341=arg[1]? arg[1][6] : 0;
+  a341=in1[6];
   a342=(a341-a246);
   a248=(a342-a248);
   a251=(a248-a251);

@@ -67,6 +67,10 @@ static const casadi_int casadi_s1[3] = {7, 7, 1};
 /* panda_baked_dinverse_f32:(q[7],dq[7],a[7])->(dtau_dq[7x7],dtau_ddq[7x7],dtau_da[7x7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[7] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -121,13 +125,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][5]=a000;
   if (res[0]!=0) res[0][6]=a000;
   a000=9.8100000000000005e+00f;
-  a001=arg[0]? arg[0][1] : 0;
+  a001=in0[1];
   a002=sinf(a001);
   a000=(a000*a002);
   a003=2.2610063700000001e-03f;
   a003=(a003*a002);
   a004=-8.8844724872000000e-02f;
-  a005=arg[0]? arg[0][2] : 0;
+  a005=in0[2];
   a006=sinf(a005);
   a007=(a002*a006);
   a008=(a004*a007);
@@ -136,7 +140,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a002*a005);
   a011=(a009*a010);
   a008=(a008-a011);
-  a011=arg[0]? arg[0][3] : 0;
+  a011=in0[3];
   a012=cosf(a011);
   a013=1.9076837715000000e-01f;
   a014=(a013*a007);
@@ -165,7 +169,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a018);
   a027=(a024*a026);
   a028=5.0343472489999999e-02f;
-  a029=arg[0]? arg[0][4] : 0;
+  a029=in0[4];
   a030=sinf(a029);
   a031=(a030*a007);
   a029=cosf(a029);
@@ -179,7 +183,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033-a034);
   a034=(a032*a033);
   a027=(a027+a034);
-  a034=arg[0]? arg[0][5] : 0;
+  a034=in0[5];
   a035=cosf(a034);
   a036=-1.0024161669499999e-01f;
   a037=(a036*a033);
@@ -221,7 +225,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a041*a042);
   a037=(a037+a053);
   a053=2.0344399586617969e-03f;
-  a054=arg[0]? arg[0][6] : 0;
+  a054=in0[6];
   a055=cosf(a054);
   a056=(a055*a040);
   a054=sinf(a054);
@@ -386,7 +390,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a094-a103);
   a094=(a093*a094);
   a003=(a003+a094);
-  a094=arg[2]? arg[2][0] : 0;
+  a094=in2[0];
   a103=(a094*a002);
   a104=-2.8124284712194955e-02f;
   a104=(a104*a001);
@@ -644,10 +648,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a107-a154);
   a154=(a094*a107);
   a003=(a003-a154);
-  a154=arg[1]? arg[1][0] : 0;
+  a154=in1[0];
   a159=(a154*a002);
   a160=2.8124284712194955e-02f;
-  a161=arg[1]? arg[1][1] : 0;
+  a161=in1[1];
   a162=(a161*a002);
   a163=(a160*a162);
   a164=-3.9833588839355196e-03f;
@@ -685,7 +689,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163+a176);
   a176=(a161*a107);
   a163=(a163+a176);
-  a176=arg[1]? arg[1][2] : 0;
+  a176=in1[2];
   a177=(a176+a154);
   a178=(a021*a177);
   a179=(a099*a178);
@@ -764,7 +768,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a202=(a202-a204);
   a204=(a156*a202);
   a205=(a007*a203);
-  a206=arg[1]? arg[1][3] : 0;
+  a206=in1[3];
   a207=(a206-a181);
   a208=(a023*a207);
   a205=(a205+a208);
@@ -828,7 +832,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a204+a218);
   a218=(a206*a137);
   a204=(a204+a218);
-  a218=arg[1]? arg[1][4] : 0;
+  a218=in1[4];
   a221=(a218+a201);
   a222=(a089*a221);
   a223=(a030*a203);
@@ -888,7 +892,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a238=(a034*a228);
   a237=(a237-a238);
   a238=(a065*a237);
-  a239=arg[1]? arg[1][5] : 0;
+  a239=in1[5];
   a240=(a239+a223);
   a241=(a088*a240);
   a238=(a238+a241);
@@ -960,7 +964,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a259=(a054*a242);
   a258=(a258-a259);
   a259=(a069*a258);
-  a260=arg[1]? arg[1][6] : 0;
+  a260=in1[6];
   a261=(a260-a237);
   a262=(a127*a261);
   a259=(a259+a262);
@@ -1390,7 +1394,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a256=(a256-a273);
   a273=(a154*a256);
   a003=(a003-a273);
-  a273=arg[2]? arg[2][1] : 0;
+  a273=in2[1];
   a208=(a166*a273);
   a205=-2.2180472489700002e-02f;
   a205=(a205*a002);
@@ -1412,7 +1416,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a208=(a208+a180);
   a180=(a159*a169);
   a208=(a208+a180);
-  a180=arg[2]? arg[2][2] : 0;
+  a180=in2[2];
   a180=(a180-a102);
   a182=(a106*a180);
   a225=(a185*a192);
@@ -1476,7 +1480,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a305=(a015*a304);
   a297=(a297+a305);
   a305=(a221*a222);
-  a306=arg[2]? arg[2][4] : 0;
+  a306=in2[4];
   a306=(a306+a302);
   a307=(a084*a306);
   a305=(a305+a307);
@@ -1485,7 +1489,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a307=(a029*a299);
   a308=(a218*a223);
   a308=(a307-a308);
-  a309=arg[2]? arg[2][3] : 0;
+  a309=in2[3];
   a309=(a309-a294);
   a310=(a030*a309);
   a308=(a308-a310);
@@ -1556,14 +1560,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a330=(a261*a259);
   a331=(a265*a283);
   a330=(a330-a331);
-  a331=arg[2]? arg[2][6] : 0;
+  a331=in2[6];
   a331=(a331-a328);
   a332=(a126*a331);
   a330=(a330+a332);
   a332=(a260*a258);
   a333=(a055*a325);
   a332=(a332+a333);
-  a334=arg[2]? arg[2][5] : 0;
+  a334=in2[5];
   a335=(a218*a228);
   a336=(a029*a309);
   a335=(a335+a336);

@@ -67,6 +67,8 @@ static const casadi_int casadi_s1[3] = {7, 7, 1};
 /* panda_baked_mass_f32:(q[7])->(N[7x7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[7] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -77,17 +79,17 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=2.8124284712194955e-02f;
   a02=7.2535294180020110e-02f;
   a03=1.6500000000000001e-01f;
-  a04=arg[0]? arg[0][3] : 0;
+  a04=in0[3];
   a05=cosf(a04);
   a06=-5.5278027465000013e-01f;
-  a07=arg[0]? arg[0][4] : 0;
+  a07=in0[4];
   a08=cosf(a07);
   a09=-1.4653732538000000e-02f;
-  a10=arg[0]? arg[0][5] : 0;
+  a10=in0[5];
   a11=cosf(a10);
   a12=2.3184755269500001e-01f;
   a13=2.5736053713382029e-03f;
-  a14=arg[0]? arg[0][6] : 0;
+  a14=in0[6];
   a15=cosf(a14);
   a16=(a13*a15);
   a17=-2.0344399586617969e-03f;
@@ -242,14 +244,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12+a42);
   a02=(a02+a12);
   a01=(a01+a02);
-  a12=arg[0]? arg[0][1] : 0;
+  a12=in0[1];
   a41=cosf(a12);
   a12=sinf(a12);
   a51=(a41*a12);
   a51=(2.f*a51);
   a52=-3.9833588839355196e-03f;
   a53=3.1600000000000000e-01f;
-  a54=arg[0]? arg[0][2] : 0;
+  a54=in0[2];
   a55=cosf(a54);
   a56=7.4685795987200010e-01f;
   a56=(a56+a24);

@@ -69,6 +69,11 @@ static const casadi_int casadi_s2[3] = {7, 70, 1};
 /* panda_dynamics_regressor:(q[7],dq[7],a[7],g)->(Y[7x70]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[7] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
+  const casadi_real* in3 = arg[3] ? arg[3] : ftsmc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -139,7 +144,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][60]=a00;
   if (res[0]!=0) res[0][61]=a00;
   if (res[0]!=0) res[0][62]=a00;
-  a01=arg[2]? arg[2][0] : 0;
+  a01=in2[0];
   if (res[0]!=0) res[0][63]=a01;
   if (res[0]!=0) res[0][64]=a00;
   if (res[0]!=0) res[0][65]=a00;
@@ -155,8 +160,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][75]=a00;
   if (res[0]!=0) res[0][76]=a00;
   if (res[0]!=0) res[0][77]=a00;
-  a02=arg[3]? arg[3][0] : 0;
-  a03=arg[0]? arg[0][1] : 0;
+  a02=in3[0];
+  a03=in0[1];
   a04=cos(a03);
   a05=(a02*a04);
   a06=(-a05);
@@ -185,8 +190,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][95]=a00;
   if (res[0]!=0) res[0][96]=a00;
   if (res[0]!=0) res[0][97]=a00;
-  a06=arg[1]? arg[1][1] : 0;
-  a07=arg[1]? arg[1][0] : 0;
+  a06=in1[1];
+  a07=in1[0];
   a08=(a07*a03);
   a09=(a06*a08);
   a10=(a04*a09);
@@ -233,7 +238,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][116]=a00;
   if (res[0]!=0) res[0][117]=a00;
   if (res[0]!=0) res[0][118]=a00;
-  a17=arg[2]? arg[2][1] : 0;
+  a17=in2[1];
   a18=(a17+a14);
   a18=(a03*a18);
   a19=casadi_sq(a06);
@@ -272,10 +277,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][138]=a00;
   if (res[0]!=0) res[0][139]=a00;
   a12=-3.1600000000000000e-01;
-  a10=arg[0]? arg[0][2] : 0;
+  a10=in0[2];
   a09=cos(a10);
   a16=(a12*a09);
-  a14=arg[1]? arg[1][2] : 0;
+  a14=in1[2];
   a07=(a14+a07);
   a19=3.1600000000000000e-01;
   a11=(a19*a06);
@@ -328,7 +333,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a10*a08);
   a06=(a06+a08);
   a08=(a26*a06);
-  a27=arg[2]? arg[2][2] : 0;
+  a27=in2[2];
   a27=(a27-a01);
   a01=(a08+a27);
   a28=(a16*a01);
@@ -522,7 +527,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][208]=a00;
   if (res[0]!=0) res[0][209]=a00;
   a29=-8.2500000000000004e-02;
-  a14=arg[0]? arg[0][3] : 0;
+  a14=in0[3];
   a25=cos(a14);
   a34=(a25*a26);
   a14=sin(a14);
@@ -551,7 +556,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a29*a07);
   a07=(a07-a12);
   a12=(a21*a07);
-  a16=arg[1]? arg[1][3] : 0;
+  a16=in1[3];
   a06=(a16-a06);
   a13=(a06*a32);
   a28=(a12-a13);
@@ -619,7 +624,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a41+a42);
   a44=(a25*a43);
   a45=(a34*a21);
-  a46=arg[2]? arg[2][3] : 0;
+  a46=in2[3];
   a46=(a46-a31);
   a31=(a45+a46);
   a47=(a14*a31);
@@ -871,10 +876,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][278]=a00;
   if (res[0]!=0) res[0][279]=a00;
   a20=-3.8400000000000001e-01;
-  a36=arg[0]? arg[0][4] : 0;
+  a36=in0[4];
   a40=sin(a36);
   a16=(a20*a40);
-  a13=arg[1]? arg[1][4] : 0;
+  a13=in1[4];
   a42=(a13+a21);
   a41=(a20*a06);
   a11=(a11+a41);
@@ -993,7 +998,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=casadi_sq(a45);
   a48=(a23+a38);
   a52=(a40*a48);
-  a43=arg[2]? arg[2][4] : 0;
+  a43=in2[4];
   a43=(a43+a24);
   a24=(a34*a45);
   a33=(a43-a24);
@@ -1375,7 +1380,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][347]=a43;
   if (res[0]!=0) res[0][348]=a00;
   if (res[0]!=0) res[0][349]=a00;
-  a46=arg[0]? arg[0][5] : 0;
+  a46=in0[5];
   a51=sin(a46);
   a55=(a51*a42);
   a46=cos(a46);
@@ -1396,7 +1401,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a34+a02);
   a38=(a36*a34);
   a31=(a42*a41);
-  a57=arg[1]? arg[1][5] : 0;
+  a57=in1[5];
   a45=(a57+a45);
   a23=(a45*a01);
   a30=(a31-a23);
@@ -1491,7 +1496,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a06+a07);
   a08=(a46*a13);
   a35=(a55*a42);
-  a44=arg[2]? arg[2][5] : 0;
+  a44=in2[5];
   a44=(a44+a60);
   a60=(a35+a44);
   a48=(a51*a60);
@@ -1932,9 +1937,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][417]=a52;
   if (res[0]!=0) res[0][418]=a44;
   if (res[0]!=0) res[0][419]=a00;
-  a52=arg[0]? arg[0][6] : 0;
+  a52=in0[6];
   a07=cos(a52);
-  a58=arg[1]? arg[1][6] : 0;
+  a58=in1[6];
   a21=(a58-a42);
   a23=(a07*a32);
   a52=sin(a52);
@@ -2066,7 +2071,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][425]=a30;
   if (res[0]!=0) res[0][426]=a00;
   a30=(a33*a45);
-  a62=arg[2]? arg[2][6] : 0;
+  a62=in2[6];
   a62=(a62-a47);
   a47=(a30+a62);
   a11=(a07*a47);

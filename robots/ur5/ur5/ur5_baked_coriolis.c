@@ -64,6 +64,9 @@ static const casadi_int casadi_s1[3] = {6, 6, 1};
 /* ur5_baked_coriolis:(q[6],dq[6])->(B[6x6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[6] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -85,18 +88,18 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a216, a217, a218, a219, a220, a221, a222, a223, a224, a225, a226, a227;
   casadi_real a228, a229, a230;
   a000=1.3585000000000000e-01;
-  a001=arg[0]? arg[0][1] : 0;
+  a001=in0[1];
   a002=sin(a001);
   a000=(a000*a002);
   a003=-4.1965000000000003e+00;
-  a004=arg[1]? arg[1][1] : 0;
+  a004=in1[1];
   a005=(a003*a004);
   a006=-1.3585000000000000e-01;
   a001=cos(a001);
   a006=(a006*a001);
   a005=(a005*a006);
   a007=-5.0000000000000000e-01;
-  a008=arg[1]? arg[1][0] : 0;
+  a008=in1[0];
   a009=(a008*a002);
   a010=(a007*a009);
   a011=2.3500399999999999e+00;
@@ -195,7 +198,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a023);
   a026=(a002*a026);
   a005=(a005-a026);
-  a026=arg[0]? arg[0][2] : 0;
+  a026=in0[2];
   a023=cos(a026);
   a030=-1.1970000000000000e-01;
   a030=(a030*a002);
@@ -208,7 +211,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a024=(a026*a029);
   a022=(a022-a024);
   a024=-2.2749999999999999e+00;
-  a015=arg[1]? arg[1][2] : 0;
+  a015=in1[2];
   a032=(a015+a004);
   a024=(a024*a032);
   a029=(a023*a029);
@@ -325,14 +328,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a053+a069);
   a069=(a029*a053);
   a005=(a005+a069);
-  a069=arg[0]? arg[0][3] : 0;
+  a069=in0[3];
   a070=sin(a069);
   a071=(a070*a022);
   a069=cos(a069);
   a072=(a069*a029);
   a071=(a071+a072);
   a072=-1.2190000000000001e+00;
-  a073=arg[1]? arg[1][3] : 0;
+  a073=in1[3];
   a074=(a015+a073);
   a075=(a004+a074);
   a072=(a072*a075);
@@ -510,7 +513,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065+a068);
   a065=(a036*a065);
   a005=(a005-a065);
-  a065=arg[0]? arg[0][4] : 0;
+  a065=in0[4];
   a068=sin(a065);
   a117=(a068*a085);
   a065=cos(a065);
@@ -533,7 +536,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a076+a127);
   a128=(a079*a127);
   a129=(a126*a128);
-  a130=arg[1]? arg[1][4] : 0;
+  a130=in1[4];
   a131=(a065*a085);
   a119=(a068*a119);
   a131=(a131-a119);
@@ -714,7 +717,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075+a095);
   a075=(a081*a075);
   a005=(a005+a075);
-  a075=arg[0]? arg[0][5] : 0;
+  a075=in0[5];
   a095=cos(a075);
   a169=9.4649999999999998e-02;
   a086=(a169*a124);
@@ -775,7 +778,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=(a124*a200);
   a192=(a192+a201);
   a186=(a186-a192);
-  a192=arg[1]? arg[1][5] : 0;
+  a192=in1[5];
   a201=(a192+a123);
   a202=(a120+a201);
   a203=(a121+a202);

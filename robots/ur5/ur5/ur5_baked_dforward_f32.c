@@ -67,6 +67,10 @@ static const casadi_int casadi_s1[3] = {6, 6, 1};
 /* ur5_baked_dforward_f32:(q[6],dq[6],tau[6])->(ddq[6],ddq_dq[6x6],ddq_ddq[6x6],ddq_dtau[6x6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[6] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -99,22 +103,22 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a348, a349, a350, a351, a352, a353, a354, a355, a356, a357, a358, a359;
   casadi_real a360, a361, a362, a363, a364, a365, a366, a367, a368, a369, a370, a371;
   casadi_real a372, a373, a374, a375, a376, a377, a378, a379;
-  a000=arg[2]? arg[2][0] : 0;
+  a000=in2[0];
   a001=1.3585000000000000e-01f;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=in0[1];
   a003=sinf(a002);
   a004=(a001*a003);
   a005=-8.2335330000000013e+01f;
   a002=cosf(a002);
   a006=(a005*a002);
-  a007=arg[1]? arg[1][0] : 0;
+  a007=in1[0];
   a008=(a007*a003);
   a009=-2.3500399999999999e+00f;
   a010=(a007*a002);
   a011=(a009*a010);
   a012=(a008*a011);
   a006=(a006-a012);
-  a013=arg[0]? arg[0][2] : 0;
+  a013=in0[2];
   a014=cosf(a013);
   a013=sinf(a013);
   a015=(a013*a010);
@@ -130,7 +134,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-9.8100000000000005e+00f;
   a022=(a021*a002);
   a023=-1.1970000000000000e-01f;
-  a024=arg[1]? arg[1][1] : 0;
+  a024=in1[1];
   a025=(a023*a024);
   a026=(a025*a010);
   a027=(a022-a026);
@@ -160,7 +164,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032-a041);
   a041=(a020*a032);
   a041=(a019+a041);
-  a042=arg[0]? arg[0][3] : 0;
+  a042=in0[3];
   a043=cosf(a042);
   a044=1.2190000000000001e+00f;
   a045=3.9224999999999999e-01f;
@@ -170,7 +174,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a043*a047);
   a042=sinf(a042);
   a049=-3.9224999999999999e-01f;
-  a050=arg[1]? arg[1][2] : 0;
+  a050=in1[2];
   a051=(a050+a024);
   a052=casadi_sq(a051);
   a053=(a049*a052);
@@ -185,7 +189,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a048-a055);
   a055=(a044*a048);
   a056=9.2999999999999999e-02f;
-  a057=arg[1]? arg[1][3] : 0;
+  a057=in1[3];
   a058=(a057+a051);
   a059=(a056*a058);
   a060=(a043*a017);
@@ -211,11 +215,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a063-a070);
   a070=(a070+a048);
   a048=(a044*a070);
-  a071=arg[0]? arg[0][5] : 0;
+  a071=in0[5];
   a072=cosf(a071);
   a073=1.8790000000000001e-01f;
   a074=-9.4649999999999998e-02f;
-  a075=arg[0]? arg[0][4] : 0;
+  a075=in0[4];
   a076=sinf(a075);
   a077=(a076*a058);
   a075=cosf(a075);
@@ -236,7 +240,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a072*a070);
   a071=sinf(a071);
   a084=9.4649999999999998e-02f;
-  a085=arg[1]? arg[1][4] : 0;
+  a085=in1[4];
   a086=(a085+a062);
   a087=(a084*a086);
   a088=(a087*a077);
@@ -417,7 +421,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a142=(a071*a086);
   a141=(a141-a142);
   a142=1.7136473145400000e-02f;
-  a143=arg[1]? arg[1][5] : 0;
+  a143=in1[5];
   a144=(a143+a081);
   a145=(a142*a144);
   a146=(a141*a145);
@@ -558,7 +562,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a172=(a002*a172);
   a171=(a171-a172);
   a171=(a171/a064);
-  a172=arg[2]? arg[2][4] : 0;
+  a172=in2[4];
   a172=(a172-a133);
   a133=(a171*a172);
   a067=(a142*a076);
@@ -574,7 +578,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a003*a067);
   a174=(a174+a067);
   a174=(a174/a142);
-  a067=arg[2]? arg[2][5] : 0;
+  a067=in2[5];
   a067=(a067-a089);
   a089=(a174*a067);
   a133=(a133-a089);
@@ -643,7 +647,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a134+a186);
   a186=(a178-a134);
   a175=(a175/a186);
-  a187=arg[2]? arg[2][3] : 0;
+  a187=in2[3];
   a188=(a062*a135);
   a189=(a078*a102);
   a188=(a188-a189);
@@ -705,7 +709,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a196=(a134+a196);
   a196=(a178-a196);
   a179=(a179/a196);
-  a197=arg[2]? arg[2][2] : 0;
+  a197=in2[2];
   a198=(a017*a127);
   a199=(a015*a166);
   a198=(a198-a199);
@@ -780,7 +784,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a134+a108);
   a184=(a184-a134);
   a055=(a055/a184);
-  a134=arg[2]? arg[2][1] : 0;
+  a134=in2[1];
   a108=-2.3053892399999999e+01f;
   a108=(a108*a002);
   a180=(a008*a116);

@@ -65,6 +65,10 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 /* ur5_baked_forward:(q[6],dq[6],tau[6])->(ddq[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[6] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -72,22 +76,22 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
-  a00=arg[2]? arg[2][0] : 0;
+  a00=in2[0];
   a01=1.3585000000000000e-01;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=in0[1];
   a03=sin(a02);
   a04=(a01*a03);
   a05=-8.2335330000000013e+01;
   a02=cos(a02);
   a06=(a05*a02);
-  a07=arg[1]? arg[1][0] : 0;
+  a07=in1[0];
   a08=(a07*a03);
   a09=-2.3500399999999999e+00;
   a10=(a07*a02);
   a09=(a09*a10);
   a11=(a08*a09);
   a06=(a06-a11);
-  a11=arg[0]? arg[0][2] : 0;
+  a11=in0[2];
   a12=cos(a11);
   a11=sin(a11);
   a13=(a11*a10);
@@ -103,7 +107,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=-9.8100000000000005e+00;
   a20=(a19*a02);
   a21=-1.1970000000000000e-01;
-  a22=arg[1]? arg[1][1] : 0;
+  a22=in1[1];
   a23=(a21*a22);
   a23=(a23*a10);
   a20=(a20-a23);
@@ -133,7 +137,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26-a31);
   a31=(a18*a26);
   a17=(a17+a31);
-  a31=arg[0]? arg[0][3] : 0;
+  a31=in0[3];
   a32=cos(a31);
   a33=1.2190000000000001e+00;
   a34=3.9224999999999999e-01;
@@ -143,7 +147,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(a32*a35);
   a31=sin(a31);
   a37=-3.9224999999999999e-01;
-  a38=arg[1]? arg[1][2] : 0;
+  a38=in1[2];
   a39=(a38+a22);
   a40=casadi_sq(a39);
   a40=(a37*a40);
@@ -158,7 +162,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(a36-a19);
   a19=(a33*a36);
   a41=9.2999999999999999e-02;
-  a42=arg[1]? arg[1][3] : 0;
+  a42=in1[3];
   a43=(a42+a39);
   a44=(a41*a43);
   a45=(a32*a15);
@@ -184,11 +188,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a46=(a46-a38);
   a46=(a46+a36);
   a36=(a33*a46);
-  a38=arg[0]? arg[0][5] : 0;
+  a38=in0[5];
   a50=cos(a38);
   a51=1.8790000000000001e-01;
   a52=-9.4649999999999998e-02;
-  a53=arg[0]? arg[0][4] : 0;
+  a53=in0[4];
   a54=sin(a53);
   a55=(a54*a43);
   a53=cos(a53);
@@ -209,7 +213,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a46=(a50*a57);
   a38=sin(a38);
   a59=9.4649999999999998e-02;
-  a60=arg[1]? arg[1][4] : 0;
+  a60=in1[4];
   a61=(a60+a45);
   a62=(a59*a61);
   a63=(a62*a55);
@@ -390,7 +394,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a74=(a38*a61);
   a73=(a73-a74);
   a74=1.7136473145400000e-02;
-  a75=arg[1]? arg[1][5] : 0;
+  a75=in1[5];
   a76=(a75+a58);
   a77=(a74*a76);
   a78=(a73*a77);
@@ -531,7 +535,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a47=(a02*a47);
   a38=(a38-a47);
   a38=(a38/a42);
-  a47=arg[2]? arg[2][4] : 0;
+  a47=in2[4];
   a47=(a47-a70);
   a70=(a38*a47);
   a79=(a74*a54);
@@ -547,7 +551,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a79=(a03*a79);
   a20=(a20+a79);
   a20=(a20/a74);
-  a79=arg[2]? arg[2][5] : 0;
+  a79=in2[5];
   a79=(a79-a64);
   a64=(a20*a79);
   a70=(a70-a64);
@@ -616,7 +620,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a43+a22);
   a22=(a33-a43);
   a24=(a24/a22);
-  a63=arg[2]? arg[2][3] : 0;
+  a63=in2[3];
   a45=(a45*a71);
   a56=(a56*a65);
   a45=(a45-a56);
@@ -678,7 +682,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=(a43+a65);
   a65=(a33-a65);
   a68=(a68/a65);
-  a71=arg[2]? arg[2][2] : 0;
+  a71=in2[2];
   a15=(a15*a52);
   a13=(a13*a18);
   a15=(a15-a13);
@@ -753,7 +757,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a43+a58);
   a73=(a73-a43);
   a01=(a01/a73);
-  a43=arg[2]? arg[2][1] : 0;
+  a43=in2[1];
   a58=-2.3053892399999999e+01;
   a58=(a58*a02);
   a08=(a08*a07);

@@ -62,17 +62,19 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 /* ur5_baked_gravity:(q[6])->(G[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[6] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
   a00=1.3585000000000000e-01;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=in0[1];
   a02=sin(a01);
   a00=(a00*a02);
   a03=-8.2335330000000013e+01;
   a01=cos(a01);
   a04=(a03*a01);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=in0[2];
   a06=cos(a05);
   a07=2.2749999999999999e+00;
   a08=-9.8100000000000005e+00;
@@ -83,7 +85,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a05*a08);
   a10=(a10-a11);
   a11=(a07*a10);
-  a12=arg[0]? arg[0][3] : 0;
+  a12=in0[3];
   a13=cos(a12);
   a14=1.2190000000000001e+00;
   a15=(a13*a10);
@@ -94,12 +96,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a12*a08);
   a15=(a15-a09);
   a09=(a14*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=in0[5];
   a17=cos(a16);
   a18=1.8790000000000001e-01;
   a19=(a17*a15);
   a16=sin(a16);
-  a20=arg[0]? arg[0][4] : 0;
+  a20=in0[4];
   a21=cos(a20);
   a22=(a12*a10);
   a23=(a13*a08);

@@ -67,17 +67,19 @@ static const casadi_int casadi_s1[3] = {6, 6, 1};
 /* ur5_baked_mass:(q[6])->(N[6x6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[6] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   a00=1.2816210104175002e-01;
   a01=1.8090239717109999e+00;
   a02=8.4999999999999998e-01;
-  a03=arg[0]? arg[0][2] : 0;
+  a03=in0[2];
   a04=cos(a03);
   a05=1.5987592749999999e+00;
   a06=1.7784734999999999e-02;
-  a07=arg[0]? arg[0][3] : 0;
+  a07=in0[3];
   a08=sin(a07);
   a09=(a06*a08);
   a05=(a05-a09);
@@ -97,7 +99,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=2.1942000000000000e-01;
   a15=3.3821999999999998e-02;
   a16=1.6685526854599998e-02;
-  a17=arg[0]? arg[0][5] : 0;
+  a17=in0[5];
   a18=sin(a17);
   a19=casadi_sq(a18);
   a19=(a16*a19);
@@ -106,7 +108,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13+a14);
   a15=(a07*a08);
   a20=(2.*a15);
-  a21=arg[0]? arg[0][4] : 0;
+  a21=in0[4];
   a22=cos(a21);
   a17=cos(a17);
   a17=(a17*a18);
@@ -151,7 +153,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a20);
   a13=(a13+a28);
   a01=(a01+a13);
-  a13=arg[0]? arg[0][1] : 0;
+  a13=in0[1];
   a20=cos(a13);
   a13=sin(a13);
   a24=(a20*a13);

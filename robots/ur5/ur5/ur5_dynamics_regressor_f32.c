@@ -69,6 +69,11 @@ static const casadi_int casadi_s2[3] = {6, 60, 1};
 /* ur5_dynamics_regressor_f32:(q[6],dq[6],a[6],g)->(Y[6x60]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[6] = {0};
+  const casadi_real* in0 = arg[0] ? arg[0] : ftsmc_zeros;
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
+  const casadi_real* in3 = arg[3] ? arg[3] : ftsmc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -130,7 +135,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][51]=a00;
   if (res[0]!=0) res[0][52]=a00;
   if (res[0]!=0) res[0][53]=a00;
-  a01=arg[2]? arg[2][0] : 0;
+  a01=in2[0];
   if (res[0]!=0) res[0][54]=a01;
   if (res[0]!=0) res[0][55]=a00;
   if (res[0]!=0) res[0][56]=a00;
@@ -138,12 +143,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][58]=a00;
   if (res[0]!=0) res[0][59]=a00;
   a02=1.3585000000000000e-01f;
-  a03=arg[0]? arg[0][1] : 0;
+  a03=in0[1];
   a04=sinf(a03);
   a05=(a02*a04);
   a06=(a02*a01);
   a06=(a06*a04);
-  a07=arg[3]? arg[3][0] : 0;
+  a07=in3[0];
   a03=cosf(a03);
   a08=(a07*a03);
   a06=(a06-a08);
@@ -162,11 +167,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][63]=a00;
   if (res[0]!=0) res[0][64]=a00;
   if (res[0]!=0) res[0][65]=a00;
-  a08=arg[1]? arg[1][0] : 0;
+  a08=in1[0];
   a07=(a08*a03);
   a12=(a08*a04);
   a13=(a07*a12);
-  a14=arg[2]? arg[2][1] : 0;
+  a14=in2[1];
   a15=(a13-a14);
   a15=(a10*a15);
   a09=(a09*a08);
@@ -178,7 +183,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a16-a08);
   a17=(a04*a17);
   a15=(a15-a17);
-  a17=arg[1]? arg[1][1] : 0;
+  a17=in1[1];
   a18=casadi_sq(a17);
   a19=casadi_sq(a12);
   a20=(a18+a19);
@@ -289,9 +294,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][117]=a00;
   if (res[0]!=0) res[0][118]=a00;
   if (res[0]!=0) res[0][119]=a00;
-  a13=arg[0]? arg[0][2] : 0;
+  a13=in0[2];
   a21=cosf(a13);
-  a01=arg[1]? arg[1][2] : 0;
+  a01=in1[2];
   a22=(a01+a17);
   a18=-1.1970000000000000e-01f;
   a19=(a18*a07);
@@ -389,7 +394,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=casadi_sq(a28);
   a37=(a36+a19);
   a38=(a13*a37);
-  a39=arg[2]? arg[2][2] : 0;
+  a39=in2[2];
   a39=(a39+a14);
   a14=(a12*a28);
   a40=(a39+a14);
@@ -615,7 +620,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][177]=a00;
   if (res[0]!=0) res[0][178]=a00;
   if (res[0]!=0) res[0][179]=a00;
-  a14=arg[0]? arg[0][3] : 0;
+  a14=in0[3];
   a43=cosf(a14);
   a01=(a43*a28);
   a14=sinf(a14);
@@ -625,7 +630,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(a16*a12);
   a31=(a31-a27);
   a27=(a01*a31);
-  a40=arg[1]? arg[1][3] : 0;
+  a40=in1[3];
   a36=(a40+a22);
   a19=(a43*a08);
   a38=3.9224999999999999e-01f;
@@ -712,7 +717,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][184]=a00;
   if (res[0]!=0) res[0][185]=a00;
   a45=(a01*a12);
-  a15=arg[2]? arg[2][3] : 0;
+  a15=in2[3];
   a15=(a15+a39);
   a39=(a45-a15);
   a30=(a43*a39);
@@ -1035,7 +1040,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=9.2999999999999999e-02f;
   a48=(a45*a40);
   a06=(a06-a48);
-  a48=arg[0]? arg[0][4] : 0;
+  a48=in0[4];
   a09=sinf(a48);
   a27=(a09*a36);
   a48=cosf(a48);
@@ -1061,7 +1066,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a45*a01);
   a01=(a01+a22);
   a22=(a36*a01);
-  a30=arg[1]? arg[1][4] : 0;
+  a30=in1[4];
   a12=(a30+a12);
   a47=(a12*a20);
   a51=(a22-a47);
@@ -1162,7 +1167,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a53=(a54+a55);
   a07=(a48*a53);
   a42=(a27*a36);
-  a41=arg[2]? arg[2][4] : 0;
+  a41=in2[4];
   a41=(a41+a49);
   a49=(a42+a41);
   a56=(a09*a49);
@@ -1559,7 +1564,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][297]=a40;
   if (res[0]!=0) res[0][298]=a41;
   if (res[0]!=0) res[0][299]=a00;
-  a40=arg[0]? arg[0][5] : 0;
+  a40=in0[5];
   a47=cosf(a40);
   a07=(a47*a27);
   a40=sinf(a40);
@@ -1569,7 +1574,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a55*a27);
   a35=(a35+a20);
   a20=(a07*a35);
-  a29=arg[1]? arg[1][5] : 0;
+  a29=in1[5];
   a42=(a29+a36);
   a08=9.4649999999999998e-02f;
   a36=(a08*a36);
@@ -1699,7 +1704,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a51+a06);
   a34=(a40*a11);
   a19=(a07*a12);
-  a62=arg[2]? arg[2][5] : 0;
+  a62=in2[5];
   a62=(a62+a46);
   a46=(a19-a62);
   a30=(a47*a46);

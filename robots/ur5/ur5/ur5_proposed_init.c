@@ -66,18 +66,21 @@ static const casadi_int casadi_s2[3] = {24, 1, 1};
 /* ur5_proposed_init:(q[6],dq[6],p[84])->(x0[24]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  static const casadi_real ftsmc_zeros[72] = {0};
+  const casadi_real* in1 = arg[1] ? arg[1] : ftsmc_zeros;
+  const casadi_real* in2 = arg[2] ? arg[2] : ftsmc_zeros;
   casadi_real a0, a1;
-  a0=arg[1]? arg[1][0] : 0;
+  a0=in1[0];
   if (res[0]!=0) res[0][0]=a0;
-  a0=arg[1]? arg[1][1] : 0;
+  a0=in1[1];
   if (res[0]!=0) res[0][1]=a0;
-  a0=arg[1]? arg[1][2] : 0;
+  a0=in1[2];
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1]? arg[1][3] : 0;
+  a0=in1[3];
   if (res[0]!=0) res[0][3]=a0;
-  a0=arg[1]? arg[1][4] : 0;
+  a0=in1[4];
   if (res[0]!=0) res[0][4]=a0;
-  a0=arg[1]? arg[1][5] : 0;
+  a0=in1[5];
   if (res[0]!=0) res[0][5]=a0;
   a0=0.;
   if (res[0]!=0) res[0][6]=a0;
@@ -86,7 +89,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][9]=a0;
   if (res[0]!=0) res[0][10]=a0;
   if (res[0]!=0) res[0][11]=a0;
-  a1=arg[2]? arg[2][71] : 0;
+  a1=in2[71];
   if (res[0]!=0) res[0][12]=a1;
   if (res[0]!=0) res[0][13]=a1;
   if (res[0]!=0) res[0][14]=a1;
