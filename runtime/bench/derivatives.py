@@ -6,8 +6,8 @@ C++ ``computeABADerivatives`` (``pinocchio_cxx``, :mod:`.pinocchio_chain`) and t
 with the parameters as symbols (``pinocchio_casadi``) and as constants
 (``pinocchio_casadi_baked``, :mod:`.pinocchio_casadi`), and the naive route (issue 26): CasADi's
 ``jacobian`` of the generated forward function itself (``casadi_jacobian``: of
-``<robot>_dynamics_forward``, ``casadi_jacobian_baked``: of ``<robot>_baked_forward``), generated
-with the same options. ``did_ns.<robot>``: dtau/d(q, q', a) —
+``<robot>_dynamics_forward``, ``casadi_jacobian_baked``: of ``<robot>_baked_forward``),
+emitted as derive-all emits C. ``did_ns.<robot>``: dtau/d(q, q', a) —
 ``<robot>_dynamics_dinverse``, ``<robot>_baked_dinverse`` and ``computeRNEADerivatives`` in the same
 four forms. Friction Fc tanh(q'/vs) + Fv q' is part of every forward contender. All are evaluated
 at the values the default set bakes in (the URDF's), checked pairwise on random states (the

@@ -191,5 +191,5 @@ def _knee_section(k: dict) -> list[str]:
               "two-level fit)."]
     else:
         L += ["", f"No knee in the measured range: the best two-level split (at {kn['knee']:,.0f} KB) changes the time "
-              f"per operation by {kn['jump']:.2f}×, less than the {KNEE_JUMP:g}× that counts as one."]
+              f"per operation by {kn['jump']:.3f}×, less than the {KNEE_JUMP:g}× that counts as one."]
     return L + [""]
