@@ -69,7 +69,7 @@ def branch_free_inputs(body: str) -> str:
     but the branches go: gcc -O2 threads jumps over the repeated tests of the same pointers and
     duplicates code between them, which splits sin/cos pairs it would otherwise fuse into one
     ``sincos`` (three of the UR5 inverse's five pairs) and slows inverse dynamics by up to a
-    quarter (BENCHMARKS.md)."""
+    quarter (docs/benchmarks.md, item 6)."""
     reads: dict[int, int] = {}
     for m in _READ.finditer(body):
         k, j = int(m.group(1)), int(m.group(2))
