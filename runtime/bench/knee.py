@@ -25,6 +25,7 @@ from .operations import code_size, operation_counts
 EXTRA_SIZES, QUICK_EXTRA_SIZES = (3, 5, 6), (6,)   # chains added here: sizes between the growth section's
 KNEE_JUMP = 1.3                  # the level above / below that counts as a knee
 MAX_INSTRUCTIONS = 30000         # chain functions beyond this are not compiled (gcc minutes, no new size range)
+QUICK_MAX_INSTRUCTIONS = 5000    # --quick: the pipeline only (gcc takes tens of seconds over the n = 6 and 8 dforward)
 SINCOS_N = 16
 # (figures key, contender, function kind of section 9)
 ROBOT_POINTS = (("fd_ns", "ftsmc", "dynamics_forward"), ("fd_ns", "ftsmc_baked", "baked_forward"),
@@ -75,9 +76,10 @@ def chain_points(functions: dict, modes: Modes, work: Path, t_pair: float) -> li
     """Points of the chains' baked forward and dforward (``functions``: {n: {kind: Function}})."""
     timed, meta = {}, {}
     rng = np.random.default_rng(26)
+    cap = max_instructions(modes)
     for n, fs in sorted(functions.items()):
         for kind, f in fs.items():
-            if f.n_instructions() > MAX_INSTRUCTIONS:
+            if f.n_instructions() > cap:
                 continue
             name = f"knee_chain{n}_{kind}"
             c = codegen_c(_renamed(f, name), work / "bench-src" / name)
@@ -94,6 +96,11 @@ def chain_points(functions: dict, modes: Modes, work: Path, t_pair: float) -> li
     say(f"knee: timing {len(timed)} chain functions ...")
     figs = interleaved(timed, modes.robot_repeats) if timed else {}
     return [_point(k, meta[k][0], meta[k][1], figs[k]["min"], t_pair, meta[k][2]) for k in timed]
+
+
+def max_instructions(modes: Modes) -> int:
+    """The largest chain function compiled for the knee in this run."""
+    return QUICK_MAX_INSTRUCTIONS if modes.quick else MAX_INSTRUCTIONS
 
 
 def _renamed(f: ca.Function, name: str) -> ca.Function:
@@ -131,7 +138,8 @@ def extra_chains(modes: Modes, work: Path) -> dict:
 
 def bench_knee(modes: Modes, res: dict, functions: dict, work: Path) -> dict:
     """``knee``: {"sincos_ns", "points": [...], "knee": find_knee of the points or None,
-    "l1i_kb": the L1 instruction cache of this machine (sysfs) or None} or not_measured.
+    "l1i_kb": the L1 instruction cache of this machine (sysfs) or None, "max_instructions": the
+    largest chain function compiled} or not_measured.
     ``functions``: the growth section's chains, joined by :func:`extra_chains`."""
     try:
         functions = {**functions, **{n: f for n, f in extra_chains(modes, work).items() if n not in functions}}
@@ -141,7 +149,8 @@ def bench_knee(modes: Modes, res: dict, functions: dict, work: Path) -> dict:
         return not_measured(str(e).splitlines()[0])
     pts = [p for p in points if p["ns_per_op"]]
     knee = find_knee([p["text"] / 1024 for p in pts], [p["ns_per_op"] for p in pts])
-    return {"sincos_ns": t_pair, "points": sorted(points, key=lambda p: p["text"]), "knee": knee, "l1i_kb": l1i_kb()}
+    return {"sincos_ns": t_pair, "points": sorted(points, key=lambda p: p["text"]), "knee": knee, "l1i_kb": l1i_kb(),
+            "max_instructions": max_instructions(modes)}
 
 
 def l1i_kb() -> float | None:

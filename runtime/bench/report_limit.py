@@ -173,7 +173,7 @@ def _knee_section(k: dict) -> list[str]:
     L = ["### Instruction-cache knee", "",
          "Time per arithmetic operation against the size of the code (`runtime/bench/knee.py`): the baked forward "
          "dynamics and derivatives of random chains (section 7's growth chains and chains of 3, 5 and 6 joints, up to "
-         "30,000 instructions, timed round-robin here) and the robots' functions above (their fastest samples); "
+         f"{k['max_instructions']:,} instructions, timed round-robin here) and the robots' functions above (their fastest samples); "
          f"the sin/cos calls are taken off at {k['sincos_ns']:.1f} ns per sin/cos pair "
          "(timed alone). " + (f"L1 instruction cache of this machine: {k['l1i_kb']:.0f} KB per core. " if k.get("l1i_kb") else ""),
          "", "| function | .text KB | instructions | arithmetic | ns per call | ns per operation (sin/cos off) |",
