@@ -1,7 +1,10 @@
 """runtime.ccode: the C emitter's rewrites keep the numbers and remove what they promise to."""
+import ctypes
+
 import casadi as ca
 import numpy as np
 
+from ftsmc.runtime.build import build_shared
 from ftsmc.runtime.ccode import generate, single_precision, specialize_powers
 
 
@@ -31,8 +34,6 @@ def test_single_precision_renames_math_and_literals():
 
 
 def test_inputs_are_read_without_a_branch_per_entry_and_null_still_reads_zeros(tmp_path):
-    import ctypes
-    from ftsmc.runtime.build import build_shared
     x, y = ca.SX.sym("x", 2), ca.SX.sym("y", 3)
     out = ca.vertcat(ca.sin(x[0]) * ca.cos(x[0]) + y[2], x[1] * y[0] - y[1])
     f = ca.Function("ftsmc_rw", [x, y], [out], ["x", "y"], ["out"], {"cse": True})
