@@ -90,7 +90,7 @@ def _amplitudes(q_c, lo_m, hi_m, vel, freq, target) -> np.ndarray:
 
 def _worst_conditioning(robot, q_c, amp, freq, rows, rank, points: int = TIME_POINTS) -> float:
     t = np.linspace(0.0, HORIZON, points)
-    return min(kinematics.conditioning(robot, q_c + amp * np.sin(freq * tk), rows, rank) for tk in t)
+    return float(kinematics.conditioning(robot, np.array([q_c + amp * np.sin(freq * tk) for tk in t]), rows, rank).min())
 
 
 def _centre(robot, candidates, target, room, rows, rank) -> tuple:
@@ -150,7 +150,7 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     rng = np.random.default_rng(seed)
     mid, half = (lo_m + hi_m) / 2, (hi_m - lo_m) / 2
     candidates = [mid + k / CANDIDATES * rng.uniform(-1, 1, n) * half for k in range(CANDIDATES + 1)]
-    candidates = [(q, kinematics.conditioning(robot, q, rows, rank)) for q in candidates]   # once for every shrink
+    candidates = list(zip(candidates, kinematics.conditioning(robot, np.array(candidates), rows, rank).tolist()))
     for shrink in SHRINK:                           # a smaller motion where the full one finds no centre
         worst, q_c, amp, c0 = _centre(robot, candidates, shrink * target, (lo_m, hi_m, vel, freq), rows, rank)
         if worst >= MIN_CONDITIONING:
@@ -395,7 +395,7 @@ def _user_reference(ch: Choices, section: dict) -> tuple:
     rows = kinematics.rows_for(robot)
     rank = kinematics.generic_rank(robot, rows)
     q = ref.evaluate(np.linspace(0.0, ref.end, TIME_POINTS))[0]
-    return ref, min(kinematics.conditioning(robot, qk, rows, rank) for qk in q), section
+    return ref, float(kinematics.conditioning(robot, np.asarray(q, float), rows, rank).min()), section
 
 
 def _paths(d: dict, prefix: tuple = ()) -> list[tuple]:

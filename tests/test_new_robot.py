@@ -73,10 +73,12 @@ def test_jacobian_equals_pinocchios(own, as_meant, tmp_path):
     data = model.createData()
     fid = model.getFrameId("tool")
     rng = np.random.default_rng(1)
-    for _ in range(5):
-        q = rng.uniform(-1, 1, 3) * [2, 1.2, 0] + [0, 0, rng.uniform(0, 0.3)]
+    qs = [rng.uniform(-1, 1, 3) * [2, 1.2, 0] + [0, 0, rng.uniform(0, 0.3)] for _ in range(5)]
+    stacked = kinematics.jacobian(rb, np.array(qs))           # the scenario rules' batched form
+    for q, Js in zip(qs, stacked):
         J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(kinematics.jacobian(rb, q), J, atol=1e-12)
+        np.testing.assert_allclose(Js, J, atol=1e-12)
     for name in ("ur5", "panda"):
         rb = robot_mod.load(name)
         urdf = pin.buildModelFromUrdf(str(as_meant(rb.urdf(), tmp_path / name)))
@@ -84,9 +86,13 @@ def test_jacobian_equals_pinocchios(own, as_meant, tmp_path):
         lock = [i for i in range(1, urdf.njoints) if i not in keep]
         red = pin.buildReducedModel(urdf, lock, pin.neutral(urdf))
         d = red.createData()
-        q = rng.uniform(-1, 1, rb.n)
-        J = pin.computeFrameJacobian(red, d, q, red.getFrameId(rb.entry["tip"]), pin.LOCAL_WORLD_ALIGNED)
-        np.testing.assert_allclose(kinematics.jacobian(rb, q), J, atol=1e-12)
+        qs = rng.uniform(-1, 1, (3, rb.n))
+        for q, Js in zip(qs, kinematics.jacobian(rb, qs)):
+            J = pin.computeFrameJacobian(red, d, q, red.getFrameId(rb.entry["tip"]), pin.LOCAL_WORLD_ALIGNED)
+            np.testing.assert_allclose(kinematics.jacobian(rb, q), J, atol=1e-12)
+            np.testing.assert_allclose(Js, J, atol=1e-12)
+        rows = kinematics.rows_for(rb)                             # batched conditioning = one at a time
+        assert kinematics.conditioning(rb, qs, rows, 6).tolist() == [kinematics.conditioning(rb, q, rows, 6) for q in qs]
 
 
 def test_scenario_follows_spec_11(own):
