@@ -19,12 +19,21 @@ _COMMANDS = {
 }
 
 
+def _needed(argv) -> list[str]:
+    """The command modules to import: the named command's alone (each imports NumPy, SciPy or
+    CasADi parts that take up to two seconds, paid on every call), every one for help or a name
+    that is not a command."""
+    if argv and argv[0] in _COMMANDS:
+        return [_COMMANDS[argv[0]]]
+    return list(dict.fromkeys(_COMMANDS.values()))
+
+
 def main(argv=None) -> int:
     from .errors import OneLineParser, guarded
     ap = OneLineParser(prog="ftsmc", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
-    modules = {}
-    for name in dict.fromkeys(_COMMANDS.values()):
+    modules, needed = {}, _needed(sys.argv[1:] if argv is None else argv)
+    for name in needed:
         full = name if name.startswith("ftsmc.") else f"ftsmc.runtime.{name}"
         try:
             modules[name] = importlib.import_module(full)
@@ -34,7 +43,7 @@ def main(argv=None) -> int:
             continue
         modules[name].register(sub)
     for cmd, mod in _COMMANDS.items():
-        if mod not in modules:
+        if mod in needed and mod not in modules:
             p = sub.add_parser(cmd, help="(not yet available)")
             p.set_defaults(_not_yet=cmd)
     parsed = []                                           # guarded() returns an exit code, not the args

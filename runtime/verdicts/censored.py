@@ -9,7 +9,6 @@ equals the empirical CDF with the censored runs counted above every settled one.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from .rules import above
 
@@ -25,6 +24,8 @@ def split(times) -> tuple[np.ndarray, int]:
 def km(times, horizon: float):
     """The Kaplan-Meier estimate (scipy ``ECDFResult``) of settling times censored at ``horizon``;
     None when there are no runs."""
+    from scipy import stats         # here, not at the top: half a second to import, and every ftsmc simulate
+                                    # imports this package
     settled, n_cens = split(times)
     if not settled.size and not n_cens:
         return None

@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
 
 from .rules import MIN_SAMPLES
 
@@ -79,6 +78,8 @@ def compare(a, b, horizon: float, floor: float, seed: int = SEED, m: int = 1) ->
         return {**out, "median_ratio": _json(_ratio(med, reach)), "ci": None, "test": "sign",
                 **sign_test(la - lb), "outcome": "inconclusive"}
     level = 1 - ALPHA / m
+    from scipy import stats         # here, not at the top: it takes half a second to import, and every ftsmc
+                                    # simulate or compare imports this module
     res = stats.bootstrap((la, lb), lambda x, y, axis: np.median(x - y, axis=axis), paired=True,
                           vectorized=True, n_resamples=RESAMPLES, batch=1000, confidence_level=level,
                           method="percentile", random_state=np.random.default_rng(seed))
@@ -91,6 +92,7 @@ def sign_test(log_ratios) -> dict:
     """Exact sign tests of the median ratio against the tie band: one-sided p of "faster" (median
     below 0.99: the number of ratios below it, Binomial(n, 1/2)), of "slower" (above 1.01) and of
     "tie" (inside: the larger p of the two one-sided tests, TOST)."""
+    from scipy import stats         # imported here: see compare()
     r = np.exp(np.asarray(log_ratios, float))
     n = int(r.size)
     tail = lambda k: float(stats.binom.sf(k - 1, n, 0.5))        # noqa: E731  P(Bin(n, 1/2) >= k)
