@@ -22,7 +22,7 @@ from ..build import BuildError
 from .harness import Modes, TimedC, codegen_c, interleaved, measured, not_measured, say
 from .operations import code_size, operation_counts
 
-EXTRA_SIZES, QUICK_EXTRA_SIZES = (3, 5, 6), (6,)   # chains added here: sizes between the growth section's
+EXTRA_SIZES, QUICK_EXTRA_SIZES = (3, 5, 6), (3,)   # chains added here: sizes between the growth section's
 KNEE_JUMP = 1.3                  # the level above / below that counts as a knee
 MAX_INSTRUCTIONS = 30000         # chain functions beyond this are not compiled (gcc minutes, no new size range)
 QUICK_MAX_INSTRUCTIONS = 5000    # --quick: the pipeline only (gcc takes tens of seconds over the n = 6 and 8 dforward)
