@@ -90,7 +90,8 @@ def _amplitudes(q_c, lo_m, hi_m, vel, freq, target) -> np.ndarray:
 
 def _worst_conditioning(robot, q_c, amp, freq, rows, rank, points: int = TIME_POINTS) -> float:
     t = np.linspace(0.0, HORIZON, points)
-    return float(kinematics.conditioning(robot, np.array([q_c + amp * np.sin(freq * tk) for tk in t]), rows, rank).min())
+    q = np.array([q_c + amp * np.sin(freq * tk) for tk in t])
+    return float(kinematics.conditioning(robot, q, rows, rank).min())
 
 
 def _centre(robot, candidates, target, room, rows, rank) -> tuple:
@@ -150,7 +151,8 @@ def make(robot: Robot, tau_max=None, seed: int = 0) -> Choices:
     rng = np.random.default_rng(seed)
     mid, half = (lo_m + hi_m) / 2, (hi_m - lo_m) / 2
     candidates = [mid + k / CANDIDATES * rng.uniform(-1, 1, n) * half for k in range(CANDIDATES + 1)]
-    candidates = list(zip(candidates, kinematics.conditioning(robot, np.array(candidates), rows, rank).tolist()))
+    at = kinematics.conditioning(robot, np.array(candidates), rows, rank).tolist()       # once for every shrink
+    candidates = list(zip(candidates, at))
     for shrink in SHRINK:                           # a smaller motion where the full one finds no centre
         worst, q_c, amp, c0 = _centre(robot, candidates, shrink * target, (lo_m, hi_m, vel, freq), rows, rank)
         if worst >= MIN_CONDITIONING:
