@@ -92,7 +92,7 @@ QUICK_KEYS = ("fd_ns.n2.ftsmc", "fd_ns.n2.casadi_recursive", "fd_ns.n2.pinocchio
               *(f"{kind}.{robot}.{who}" for robot in ("ur5", "panda") for kind in ("dfd_ns", "did_ns")
                 for who in ("ftsmc", "ftsmc_baked", "pinocchio_cxx")),
               "growth.counts.ftsmc", "growth.counts.crba", "growth.counts.aba", "growth.exponent.ftsmc",
-              "growth.counts.dforward_baked", "growth.fit.dforward_baked", "knee.points", "knee.sincos_ns",   # issue 26
+              "growth.counts.dforward_baked", "growth.fit.dforward_baked", "knee.points", "knee.sincos_ns", "knee.extra_sizes",   # issue 26
               "ops.iiwa.baked_dforward", "fd_ns.iiwa.ftsmc_baked", "dfd_ns.iiwa.casadi_jacobian_baked",
               "dfd_ns.ur5.casadi_jacobian", "goals.limit_knee", "goals.limit_dfd_iiwa_baked_vs_jacobian",
               "goals.limit_derive_iiwa_s", "machine.cpu_mhz", "wall_s",

@@ -103,6 +103,11 @@ def max_instructions(modes: Modes) -> int:
     return QUICK_MAX_INSTRUCTIONS if modes.quick else MAX_INSTRUCTIONS
 
 
+def extra_sizes(modes: Modes) -> tuple:
+    """The joint counts of the chains :func:`extra_chains` adds in this run."""
+    return QUICK_EXTRA_SIZES if modes.quick else EXTRA_SIZES
+
+
 def _renamed(f: ca.Function, name: str) -> ca.Function:
     """``f`` under another name (its C symbol), same algorithm."""
     ins = [ca.SX.sym(f.name_in(k), f.sparsity_in(k)) for k in range(f.n_in())]
@@ -128,7 +133,7 @@ def extra_chains(modes: Modes, work: Path) -> dict:
     from ftsmc.derive.robots import from_urdf
     from .growth import chain_urdf, counts
     rng, out = np.random.default_rng(26), {}
-    for n in (QUICK_EXTRA_SIZES if modes.quick else EXTRA_SIZES):
+    for n in extra_sizes(modes):
         path = Path(work) / f"knee-chain{n}.urdf"
         path.write_text(chain_urdf(n, rng))
         out[n] = {}
@@ -139,7 +144,7 @@ def extra_chains(modes: Modes, work: Path) -> dict:
 def bench_knee(modes: Modes, res: dict, functions: dict, work: Path) -> dict:
     """``knee``: {"sincos_ns", "points": [...], "knee": find_knee of the points or None,
     "l1i_kb": the L1 instruction cache of this machine (sysfs) or None, "max_instructions": the
-    largest chain function compiled} or not_measured.
+    largest chain function compiled, "extra_sizes": :func:`extra_sizes`} or not_measured.
     ``functions``: the growth section's chains, joined by :func:`extra_chains`."""
     try:
         functions = {**functions, **{n: f for n, f in extra_chains(modes, work).items() if n not in functions}}
@@ -150,7 +155,7 @@ def bench_knee(modes: Modes, res: dict, functions: dict, work: Path) -> dict:
     pts = [p for p in points if p["ns_per_op"]]
     knee = find_knee([p["text"] / 1024 for p in pts], [p["ns_per_op"] for p in pts])
     return {"sincos_ns": t_pair, "points": sorted(points, key=lambda p: p["text"]), "knee": knee, "l1i_kb": l1i_kb(),
-            "max_instructions": max_instructions(modes)}
+            "max_instructions": max_instructions(modes), "extra_sizes": list(extra_sizes(modes))}
 
 
 def l1i_kb() -> float | None:

@@ -167,12 +167,19 @@ def _anchors(res: dict) -> list[str]:
     return ["Against the published anchors (issue 26):", "", *out, ""] if out else []
 
 
+def _joined(ns) -> str:
+    """``[3, 5, 6]`` -> "3, 5 and 6"."""
+    ns = [str(n) for n in ns]
+    return ns[0] if len(ns) == 1 else ", ".join(ns[:-1]) + " and " + ns[-1]
+
+
 def _knee_section(k: dict) -> list[str]:
     if "points" not in k:
         return [f"Instruction-cache knee: not measured: {k.get('not_measured', 'not run')}.", ""]
     L = ["### Instruction-cache knee", "",
          "Time per arithmetic operation against the size of the code (`runtime/bench/knee.py`): the baked forward "
-         "dynamics and derivatives of random chains (section 7's growth chains and chains of 3, 5 and 6 joints, up to "
+         f"dynamics and derivatives of random chains (section 7's growth chains and chains of {_joined(k['extra_sizes'])} "
+         "joints, up to "
          f"{k['max_instructions']:,} instructions, timed round-robin here) and the robots' functions above (their fastest samples); "
          f"the sin/cos calls are taken off at {k['sincos_ns']:.1f} ns per sin/cos pair "
          "(timed alone). " + (f"L1 instruction cache of this machine: {k['l1i_kb']:.0f} KB per core. " if k.get("l1i_kb") else ""),
