@@ -3,7 +3,9 @@
 For a fixed model (trajectory optimisation, MPC) the inertial and friction parameters are numbers:
 the spec keeps its straight-line program and lists them as constants, CasADi folds every operation
 on numbers alone as it translates the program (the last body's inertia, sums of masses, products
-with the zeros and ones of the inertias), and only q, q', tau (or a) remain inputs. ``ftsmc new`` and
+with the zeros and ones of the inertias), and only q, q', tau (or a) remain inputs. A URDF robot's
+are derived from its reduced chain (frames slid along their axes, inertial parameters regrouped:
+:mod:`~ftsmc.derive.robots.reduced`), the same dynamics in fewer operations. ``ftsmc new`` and
 ``derive-all --urdf FILE --bake`` call :func:`baked_specs` with the values to fold in.
 """
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import replace
 from .derivatives import dforward_spec, dinverse_spec
 from .functions import fewest, forward_spec, inverse_spec, matrix_specs
 from .robots import ModelError, RobotModel
+from .robots.reduced import reduced
 from .spec import FunctionSpec
 
 
@@ -55,13 +58,18 @@ def baked_specs(robot: RobotModel, values: dict | None = None, unbaked: list[Fun
     """forward, inverse, mass, coriolis, gravity, dforward and dinverse of ``robot`` with its
     parameters (:func:`parameter_values` of ``values``) baked in, named ``<model>_baked_<kind>``;
     the forward dynamics in whichever form (composite-rigid-body solve, factored from the tip, or
-    articulated-body recursion) has fewer instructions once baked. ``unbaked``: the robot's
-    ``dynamics_specs``, if already derived (not derived again)."""
+    articulated-body recursion) has fewer instructions once baked. A URDF robot's are derived from
+    its :func:`~ftsmc.derive.robots.reduced.reduced` chain (the same dynamics in fewer operations);
+    ``unbaked``: the planar robot's ``dynamics_specs``, if already derived (not derived again)."""
     vals = parameter_values(robot, values)
-    have = {s.name: s for s in unbaked or ()}
-    get = lambda kind, make: have.get(f"{robot.name}_dynamics_{kind}") or make(robot)            # noqa: E731
-    specs = [get("inverse", inverse_spec), *matrix_specs(robot), get("dforward", dforward_spec),
-             get("dinverse", dinverse_spec)]
+    if robot.source == "urdf":
+        robot = reduced(robot)
+        specs = [inverse_spec(robot), *matrix_specs(robot), dforward_spec(robot), dinverse_spec(robot)]
+    else:
+        have = {s.name: s for s in unbaked or ()}
+        get = lambda kind, make: have.get(f"{robot.name}_dynamics_{kind}") or make(robot)        # noqa: E731
+        specs = [get("inverse", inverse_spec), *matrix_specs(robot), get("dforward", dforward_spec),
+                 get("dinverse", dinverse_spec)]
     forms = [forward_spec(robot, form="crba", order="tip")]
     forms += [forward_spec(robot, form="aba")] if robot.source == "urdf" else []
     name = lambda spec: f"{robot.name}_baked_{spec.name.rsplit('_', 1)[1]}"                      # noqa: E731

@@ -60,18 +60,21 @@ FIT_FROM = 4                     # the least-squares exponent uses the chains of
 
 def counts(robot, functions: dict | None = None, derivatives: bool = True) -> dict:
     """Instruction counts of the forward dynamics of one RobotModel in each of derive-all's forms
-    and (``derivatives``) of its dforward, parameters as inputs and baked. ``functions``, if
-    given, receives the baked CasADi Functions (``forward``: the generated form, ``dforward``)."""
+    and (``derivatives``) of its dforward, parameters as inputs and baked (baked as derive-all
+    bakes: a URDF robot's from its reduced chain). ``functions``, if given, receives the baked
+    CasADi Functions (``forward``: the generated form, ``dforward``)."""
     from ftsmc.derive.baked import bake, parameter_values
     from ftsmc.derive.bridge import to_casadi
     from ftsmc.derive.derivatives import dforward_spec
     from ftsmc.derive.functions import forward_spec
+    from ftsmc.derive.robots.reduced import reduced
     vals = parameter_values(robot)
+    red = reduced(robot) if robot.source == "urdf" else robot
     out, baked = {}, {}
     for form in ("crba", "aba"):
         spec = forward_spec(robot, form=form)
         out[form] = int(to_casadi(spec).n_instructions())
-        baked[form] = to_casadi(bake(spec, vals, spec.name + "_baked"))
+        baked[form] = to_casadi(bake(forward_spec(red, form=form), vals, spec.name + "_baked"))
         out[f"{form}_baked"] = int(baked[form].n_instructions())
     out["ftsmc"], out["ftsmc_baked"] = min(out["crba"], out["aba"]), min(out["crba_baked"], out["aba_baked"])
     if functions is not None:
@@ -79,7 +82,7 @@ def counts(robot, functions: dict | None = None, derivatives: bool = True) -> di
     if derivatives:
         spec = dforward_spec(robot)
         out["dforward"] = int(to_casadi(spec).n_instructions())
-        f = to_casadi(bake(spec, vals, spec.name + "_baked"))
+        f = to_casadi(bake(dforward_spec(red), vals, spec.name + "_baked"))
         out["dforward_baked"] = int(f.n_instructions())
         if functions is not None:
             functions["dforward"] = f
