@@ -14,7 +14,7 @@ import math
 from dataclasses import replace
 
 from .derivatives import dforward_spec, dinverse_spec
-from .functions import fewest, forward_spec, inverse_spec, matrix_specs
+from .functions import fewest, forward_spec, inverse_spec, made_once, matrix_specs
 from .robots import ModelError, RobotModel
 from .robots.reduced import reduced
 from .spec import FunctionSpec
@@ -64,7 +64,8 @@ def baked_specs(robot: RobotModel, values: dict | None = None, unbaked: list[Fun
     vals = parameter_values(robot, values)
     if robot.source == "urdf":
         robot = reduced(robot)
-        specs = [inverse_spec(robot), *matrix_specs(robot), dforward_spec(robot), dinverse_spec(robot)]
+        specs = [made_once(inverse_spec, robot), *matrix_specs(robot), made_once(dforward_spec, robot),
+                 made_once(dinverse_spec, robot)]
     else:
         have = {s.name: s for s in unbaked or ()}
         get = lambda kind, make: have.get(f"{robot.name}_dynamics_{kind}") or make(robot)        # noqa: E731

@@ -10,6 +10,7 @@ from .derivatives import dforward_spec, dinverse_spec
 from .dynamics import absolute_angle_trig
 from .program import Program, needed
 from .robots import RobotModel
+from .robots.reduced import reduced
 from .spec import FunctionSpec, Port, Solve, dynamics_ports, joint_port, joint_symbols, matrices
 
 
@@ -60,6 +61,21 @@ def fewest(specs: list[FunctionSpec]) -> FunctionSpec:
     return specs[counts.index(min(counts))]
 
 
+def made_once(make, robot: RobotModel) -> FunctionSpec:
+    """``make(robot)``, derived once per robot (kept in :attr:`RobotModel.shared`)."""
+    key = ("spec", make.__name__)
+    if key not in robot.shared:
+        robot.shared[key] = make(robot)
+    return robot.shared[key]
+
+
+def either_chain(make, robot: RobotModel) -> FunctionSpec:
+    """``make(robot)`` or, for a URDF robot, ``make`` of its reduced chain
+    (:func:`~ftsmc.derive.robots.reduced.reduced`, the baked functions' chain: derived once for
+    both), whichever has fewer instructions."""
+    return fewest([make(robot), made_once(make, reduced(robot))]) if robot.source == "urdf" else make(robot)
+
+
 def inverse_spec(robot: RobotModel) -> FunctionSpec:
     q, dq, _, p, _ = dynamics_ports(robot)
     a = joint_symbols(robot, "a")
@@ -96,7 +112,11 @@ def matrix_specs(robot: RobotModel) -> list[FunctionSpec]:
 
 def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
     """mass, coriolis, gravity, friction, energy, forward, inverse (and for URDF robots the
-    regressor, where the parameters enter linearly, and the derivatives dforward, dinverse)."""
+    regressor, where the parameters enter linearly, and the derivatives dforward, dinverse). A URDF
+    robot's inverse dynamics comes from its chain or its reduced chain, whichever has fewer
+    instructions (:mod:`~ftsmc.derive.robots.reduced`); the rest from its own chain (the forward
+    dynamics is the plant of every committed result; the derivatives' second derivation and
+    count would cost derive-all about 1.5 s for a few per cent)."""
     q, dq, _, p, pf = dynamics_ports(robot)
     name, d = robot.name, robot.defs
     out = matrix_specs(robot) + [
@@ -104,7 +124,7 @@ def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
         _spec(f"{name}_dynamics_energy", "Kinetic and potential energy T, V.",
               (q, dq, p), (("T", sp.Matrix([robot.T])), ("V", sp.Matrix([robot.V]))), d),
         forward_spec(robot),
-        inverse_spec(robot),
+        either_chain(inverse_spec, robot),
     ]
     if robot.source == "urdf":
         out += [regressor_spec(robot), dforward_spec(robot), dinverse_spec(robot)]

@@ -98,3 +98,16 @@ def test_iiwa_offsets_slide_to_three_and_the_baked_functions_shrink_and_equal_pi
         want = pin.aba(model, data, q, dq, tau - Fc * np.tanh(dq / vs) - Fv * dq)
         np.testing.assert_allclose(np.array(fwd(q, dq, tau)).ravel(), want, atol=1e-9 * max(1, np.abs(want).max()))
         np.testing.assert_allclose(np.array(inv(q, dq, tau)).ravel(), pin.rnea(model, data, q, dq, tau), atol=1e-10)
+
+
+def test_the_inverse_with_parameters_as_inputs_comes_from_the_chain_with_fewer_instructions(tmp_path):
+    """dynamics_specs' inverse dynamics: the URDF chain's or the reduced chain's, the fewer
+    instructions (the shipped UR5's is the reduced one's, the Panda's its own), equal either way."""
+    from ftsmc.derive.functions import dynamics_specs
+    for robot in (shipped("ur5"), shipped("panda"), _chain(tmp_path, 5, 4)[1]):
+        counts = [to_casadi(inverse_spec(r)).n_instructions() for r in (robot, reduced(robot))]
+        got = next(s for s in dynamics_specs(robot) if s.name.endswith("_dynamics_inverse"))
+        assert to_casadi(got).n_instructions() == min(counts), robot.name
+        if robot.name == "ur5":
+            assert counts[1] < counts[0]
+    _same_dynamics(shipped("ur5"), reduced(shipped("ur5")), np.random.default_rng(9), trials=1)

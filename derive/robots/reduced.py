@@ -19,8 +19,11 @@ minimum set of inertial parameters of serial robots", IEEE T-RA 1990):
 
 The reduced chain gives the same N(q), B(q, q'), G(q) and inverse and forward dynamics as the
 URDF's, to rounding; its bodies are expressions of the same parameter symbols, folded to numbers
-when baked. Only the baked functions (``derive.baked``) use it: the committed plant and the
-controllers keep the URDF's own frames and parameters, whose rounding the committed results carry.
+when baked. The baked functions (``derive.baked``) are derived from it; of the functions with the
+parameters as inputs, the inverse dynamics is derived from whichever chain gives fewer
+instructions (the regrouped parameters are then computed in the function). The plant
+(``dynamics_forward``) and the controllers keep the URDF's own frames and parameters, whose
+rounding the committed results carry.
 """
 from __future__ import annotations
 
@@ -36,12 +39,15 @@ EYE = tuple(tuple(sp.S.One if i == j else sp.S.Zero for j in range(3)) for i in 
 
 def reduced(robot: RobotModel) -> RobotModel:
     """``robot`` with its chain :func:`slid` and :func:`regrouped` and its dynamics derived again
-    from that chain (same name, ports, parameters and defaults; URDF robots only)."""
-    from .urdf import spatial_model
-    chain = regrouped(slid(robot.chain))
-    model = spatial_model(robot.name, robot.joints, robot.q, robot.dq, robot.params, robot.friction_params,
-                          robot.F, chain)
-    return replace(model, defaults=robot.defaults, info=robot.info, files=robot.files)
+    from that chain (same name, ports, parameters and defaults; URDF robots only). Made once per
+    robot (kept in :attr:`RobotModel.shared`): the unbaked and the baked functions both use it."""
+    if "reduced" not in robot.shared:
+        from .urdf import spatial_model
+        chain = regrouped(slid(robot.chain))
+        model = spatial_model(robot.name, robot.joints, robot.q, robot.dq, robot.params, robot.friction_params,
+                              robot.F, chain)
+        robot.shared["reduced"] = replace(model, defaults=robot.defaults, info=robot.info, files=robot.files)
+    return robot.shared["reduced"]
 
 
 def _axis_in_parent(jt) -> list:
