@@ -40,8 +40,8 @@ def _same_dynamics(robot, other, rng, trials=3):
         p = rng.uniform(0.2, 2.0, len(robot.params))
         for f, g, args in zip(fa, fb, ((q, dq, a, p), (q, p), (q, dq, p), (q, p))):
             want = np.array(f(*args).full())
-            np.testing.assert_allclose(np.array(g(*args).full()), want, atol=1e-11 * max(1, np.abs(want).max()),
-                                       rtol=1e-11, err_msg=f.name())
+            np.testing.assert_allclose(np.array(g(*args).full()), want, atol=1e-12 * max(1, np.abs(want).max()),
+                                       rtol=1e-12, err_msg=f.name())
 
 
 @pytest.mark.parametrize("n,seed", [(4, 1), (6, 2), (7, 5)])
@@ -96,8 +96,10 @@ def test_iiwa_offsets_slide_to_three_and_the_baked_functions_shrink_and_equal_pi
     for _ in range(3):
         q, dq, tau = (rng.uniform(-2, 2, n) for _ in range(3))
         want = pin.aba(model, data, q, dq, tau - Fc * np.tanh(dq / vs) - Fv * dq)
-        np.testing.assert_allclose(np.array(fwd(q, dq, tau)).ravel(), want, atol=1e-9 * max(1, np.abs(want).max()))
-        np.testing.assert_allclose(np.array(inv(q, dq, tau)).ravel(), pin.rnea(model, data, q, dq, tau), atol=1e-10)
+        # 1e-10: the URDF's rpy 1.57079632679 is snapped to pi/2 (SPEC §8), Pinocchio keeps it (~5e-12 apart)
+        np.testing.assert_allclose(np.array(fwd(q, dq, tau)).ravel(), want, atol=1e-10 * max(1, np.abs(want).max()))
+        want = pin.rnea(model, data, q, dq, tau)
+        np.testing.assert_allclose(np.array(inv(q, dq, tau)).ravel(), want, atol=1e-10 * max(1, np.abs(want).max()))
 
 
 def test_the_inverse_with_parameters_as_inputs_comes_from_the_chain_with_fewer_instructions(tmp_path):
