@@ -53,24 +53,17 @@ def bake(spec: FunctionSpec, values: dict[str, float], name: str) -> FunctionSpe
                    inputs=tuple(p for p in spec.inputs if p not in baked), constants=spec.constants + constants)
 
 
-def baked_specs(robot: RobotModel, values: dict | None = None, unbaked: list[FunctionSpec] | None = None
-                ) -> list[FunctionSpec]:
+def baked_specs(robot: RobotModel, values: dict | None = None) -> list[FunctionSpec]:
     """forward, inverse, mass, coriolis, gravity, dforward and dinverse of ``robot`` with its
     parameters (:func:`parameter_values` of ``values``) baked in, named ``<model>_baked_<kind>``;
     the forward dynamics in whichever form (composite-rigid-body solve, factored from the tip, or
     articulated-body recursion) has fewer instructions once baked. A URDF robot's are derived from
     its :func:`~ftsmc.derive.robots.reduced.reduced` chain (the same dynamics in fewer operations);
-    ``unbaked``: the planar robot's ``dynamics_specs``, if already derived (not derived again)."""
+    a spec ``dynamics_specs`` already derived is not derived again (:func:`made_once`)."""
     vals = parameter_values(robot, values)
-    if robot.source == "urdf":
-        robot = reduced(robot)
-        specs = [made_once(inverse_spec, robot), *matrix_specs(robot), made_once(dforward_spec, robot),
-                 made_once(dinverse_spec, robot)]
-    else:
-        have = {s.name: s for s in unbaked or ()}
-        get = lambda kind, make: have.get(f"{robot.name}_dynamics_{kind}") or make(robot)        # noqa: E731
-        specs = [get("inverse", inverse_spec), *matrix_specs(robot), get("dforward", dforward_spec),
-                 get("dinverse", dinverse_spec)]
+    robot = reduced(robot) if robot.source == "urdf" else robot
+    specs = [made_once(inverse_spec, robot), *matrix_specs(robot), made_once(dforward_spec, robot),
+             made_once(dinverse_spec, robot)]
     forms = [forward_spec(robot, form="crba", order="tip")]
     forms += [forward_spec(robot, form="aba")] if robot.source == "urdf" else []
     name = lambda spec: f"{robot.name}_baked_{spec.name.rsplit('_', 1)[1]}"                      # noqa: E731

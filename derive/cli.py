@@ -155,7 +155,7 @@ def render_all(arms: list[tuple[RobotModel, bool]], progress=True, baked=()) -> 
     jobs = []
     for arm, with_ctrl in arms:
         specs = dynamics_specs(arm)
-        for spec in specs + (baked_specs(arm, unbaked=specs) if arm.name in baked else []):
+        for spec in specs + (baked_specs(arm) if arm.name in baked else []):
             block = "baked" if spec.name.startswith(f"{arm.name}_baked_") else "dynamics"
             jobs.append((arm, spec, {"model": arm.name, "block": block, "kind": spec.name.rsplit("_", 1)[1]}))
         if with_ctrl:

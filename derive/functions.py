@@ -73,7 +73,9 @@ def either_chain(make, robot: RobotModel) -> FunctionSpec:
     """``make(robot)`` or, for a URDF robot, ``make`` of its reduced chain
     (:func:`~ftsmc.derive.robots.reduced.reduced`, the baked functions' chain: derived once for
     both), whichever has fewer instructions."""
-    return fewest([make(robot), made_once(make, reduced(robot))]) if robot.source == "urdf" else make(robot)
+    if robot.source != "urdf":
+        return made_once(make, robot)
+    return fewest([made_once(make, robot), made_once(make, reduced(robot))])
 
 
 def inverse_spec(robot: RobotModel) -> FunctionSpec:
@@ -127,7 +129,7 @@ def dynamics_specs(robot: RobotModel) -> list[FunctionSpec]:
         either_chain(inverse_spec, robot),
     ]
     if robot.source == "urdf":
-        out += [regressor_spec(robot), dforward_spec(robot), dinverse_spec(robot)]
+        out += [regressor_spec(robot), made_once(dforward_spec, robot), made_once(dinverse_spec, robot)]
     return out
 
 

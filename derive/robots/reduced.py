@@ -58,22 +58,24 @@ def _nonzero(v) -> int:
     return sum(1 for x in v if x != 0)
 
 
+def _offset(J, k, d_prev, d) -> list:
+    """Joint ``k``'s offset once its frame slides by ``d`` and its parent's by ``d_prev``."""
+    e, a = J[k - 1].axis if k else (0, 0, 0), _axis_in_parent(J[k])      # a: joint k's axis in frame k-1
+    return [J[k].p[i] - d_prev * e[i] + d * a[i] for i in range(3)]
+
+
 def slides(chain: Chain) -> list:
     """Per joint, the slide ``d_k`` of its frame along its axis that leaves the fewest nonzero
     offset entries over the chain (ties: the first candidate, no slide first)."""
     J = chain.joints
     n = len(J)
-    a = [_axis_in_parent(j) for j in J]              # joint k's axis in frame k-1
-
-    def offset(k, d_prev, d):
-        e = J[k - 1].axis if k else (0, 0, 0)
-        return [J[k].p[i] - d_prev * e[i] + d * a[k][i] for i in range(3)]
+    offset = lambda k, d_prev, d: _offset(J, k, d_prev, d)                                  # noqa: E731
 
     best = [(sp.S.Zero, 0, [])]                             # (d_(k-1), cost so far, slides so far)
     for k in range(n):
         cands = [sp.S.Zero]
         for d_prev, _, _ in best:                            # zero the entry along this joint's axis
-            cands.append(-sum(x * y for x, y in zip(offset(k, d_prev, 0), a[k])))
+            cands.append(-sum(x * y for x, y in zip(offset(k, d_prev, 0), _axis_in_parent(J[k]))))
         if k + 1 < n:                                        # zero the child's entry along this axis
             cands.append(sum(x * y for x, y in zip(J[k + 1].p, J[k].axis)))
         step = []
@@ -90,10 +92,7 @@ def slid(chain: Chain) -> Chain:
     ds = slides(chain)
     joints, bodies = [], []
     for k, (jt, b, d) in enumerate(zip(chain.joints, chain.bodies, ds)):
-        e = chain.joints[k - 1].axis if k else (0, 0, 0)
-        d_prev = ds[k - 1] if k else 0
-        a = _axis_in_parent(jt)
-        p = [jt.p[i] - d_prev * e[i] + d * a[i] for i in range(3)]
+        p = _offset(chain.joints, k, ds[k - 1] if k else 0, d)
         joints.append(replace(jt, p=tuple(sp.S.Zero if x == 0 else x for x in p)))
         if d != 0:
             m, mc, I = spatial.transform_inertia(EYE, [-d * x for x in jt.axis], b.m, list(b.mc), b.I)
